@@ -1,0 +1,1 @@
+"""The offline team engine, metrics and plots."""

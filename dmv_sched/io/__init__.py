@@ -1,0 +1,1 @@
+"""Input/output: the UTIAS MRCLAM reader and rosbag2 conversion (rosbags; no rclpy)."""

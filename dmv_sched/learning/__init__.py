@@ -1,0 +1,1 @@
+"""The learned surrogate: training data, MLP training (optional extra), ONNX inference."""
