@@ -49,7 +49,7 @@ fi
 
 # --- fast no-op when nothing changed -------------------------------------------
 stamp_file="$venv/.dmv_sched_setup_stamp"
-stamp="$( { echo "$pyver $("$python" -c 'import sys; print(sys.executable)')"; \
+stamp="$( { echo "python $pyver"; \
   cat "$repo"/requirements/*.txt "$repo/scripts/setup.sh" "$repo/package.xml" "$repo/setup.py" \
       "$repo/setup.cfg" "$repo/msg_defs/package.xml" "$repo/msg_defs/CMakeLists.txt" \
       "$repo"/msg_defs/msg/*.msg "$repo"/msg_defs/srv/*.srv; \

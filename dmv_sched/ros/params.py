@@ -1,0 +1,285 @@
+"""Declared parameters of the nodes: one table per node, the single source of truth.
+
+Each :class:`ParamSpec` gives the name, default (its type is the parameter's
+type), unit-bearing description and a validator. Nodes declare every entry with
+its description (``ros2 param describe`` shows it), validate all values at
+start-up and refuse to start with a precise message; ``<exe> --help`` prints the
+same table without starting ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from dmv_sched.errors import DmvSchedError
+
+
+class ParameterError(DmvSchedError, ValueError):
+    """A node parameter has a value the node cannot run with."""
+
+
+Validator = Callable[[Any], str | None]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter.
+
+    Attributes:
+        name: parameter name (no namespace).
+        default: default value; its Python type is the parameter type
+            (bool, int, float, str, or a list of int / float / str).
+        description: what it means, with units.
+        check: returns None when a value is acceptable, else what is wrong
+            and what is expected.
+    """
+
+    name: str
+    default: Any
+    description: str
+    check: Validator | None = None
+
+
+def one_of(*choices: str) -> Validator:
+    """Validator: the value is one of ``choices``."""
+
+    def check(value: Any) -> str | None:
+        if value not in choices:
+            return f'must be one of {", ".join(choices)}'
+        return None
+
+    return check
+
+
+def at_least(low: float, *, strict: bool = False) -> Validator:
+    """Validator: a finite number >= low (> low when strict)."""
+
+    def check(value: Any) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return 'must be a number'
+        if not math.isfinite(value) or value < low or (strict and value == low):
+            return f'must be a finite number {">" if strict else ">="} {low}'
+        return None
+
+    return check
+
+
+def in_range(low: float, high: float) -> Validator:
+    """Validator: a number in [low, high]."""
+
+    def check(value: Any) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return 'must be a number'
+        if not (low <= value <= high):
+            return f'must be in [{low}, {high}]'
+        return None
+
+    return check
+
+
+def list_of_len(n: int, *, positive: bool = False) -> Validator:
+    """Validator: a list of n finite numbers (all > 0 when positive)."""
+
+    def check(value: Any) -> str | None:
+        if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
+            return f'must be a list of {n} numbers'
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in value):
+            return f'must be a list of {n} finite numbers'
+        if positive and not all(v > 0 for v in value):
+            return f'must be a list of {n} numbers > 0'
+        return None
+
+    return check
+
+
+def robot_ids(value: Any) -> str | None:
+    """Validator: a non-empty list of distinct robot ids >= 1."""
+    if not isinstance(value, Sequence) or isinstance(value, str) or not value:
+        return 'must be a non-empty list of robot ids'
+    if any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in value):
+        return 'must hold integer robot ids >= 1'
+    if len(set(value)) != len(value):
+        return 'must not repeat an id'
+    return None
+
+
+SCHEDULERS = ('dnn', 'sg', 'random', 'all', 'metadata', 'optimal', 'none', 'local_exact')
+
+AGENT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        'robot_id',
+        0,
+        'Id of this robot (1-based, as in UTIAS). 0: take N from the node namespace /robotN.',
+        at_least(0),
+    ),
+    ParamSpec(
+        'team',
+        [1, 2, 3, 4, 5],
+        'Robot ids of the team; metadata and beliefs from other ids are rejected.',
+        robot_ids,
+    ),
+    ParamSpec(
+        'scheduler',
+        'dnn',
+        'Measurement scheduler: ' + ', '.join(SCHEDULERS) + '.',
+        one_of(*SCHEDULERS),
+    ),
+    ParamSpec(
+        'max_measurements',
+        2,
+        'Budget q: teammate measurements processed per measurement step (>= 1).',
+        at_least(1),
+    ),
+    ParamSpec(
+        'model_path',
+        '',
+        'ONNX surrogate for the dnn scheduler; empty: the model shipped in share/dmv_sched/models.',
+    ),
+    ParamSpec(
+        'metadata_variant',
+        'trace',
+        'Metadata broadcast on trace: "trace" (the paper\'s scalar trace(P-)) or '
+        '"position_cov" (the 3 unique entries of the 2x2 position covariance).',
+        one_of('trace', 'position_cov'),
+    ),
+    ParamSpec(
+        'belief_form',
+        'full',
+        'Form of belief responses asked for: "full" (x, y, yaw, 3x3) or "compact" (x, y, 2x2).',
+        one_of('full', 'compact'),
+    ),
+    ParamSpec(
+        'metadata_rate',
+        0.0,
+        'Rate of trace metadata [Hz]; 0: after every propagation.',
+        at_least(0.0),
+    ),
+    ParamSpec(
+        'metadata_max_age',
+        1.0,
+        'Teammate metadata older than this [s] makes the teammate unavailable.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'belief_timeout',
+        0.5,
+        'Timeout of one GetBelief request [s]; on timeout the next best teammate is tried.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'belief_history',
+        5.0,
+        'Length of the own-belief history kept to answer GetBelief for past stamps [s].',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'alpha_v',
+        2.253,
+        'Odometry linear-velocity noise: sigma_v = alpha_v * |v| [m/s per m/s].',
+        at_least(0.0),
+    ),
+    ParamSpec('sigma_v_min', 0.0, 'Floor of sigma_v [m/s].', at_least(0.0)),
+    ParamSpec(
+        'sigma_w',
+        0.587,
+        'Odometry angular-velocity noise sigma_w [rad/s].',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'sigma_range',
+        0.147,
+        'Range noise sigma [m] used when a measurement carries no covariance.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'sigma_bearing',
+        0.1,
+        'Bearing noise sigma [rad] used when a measurement carries no covariance.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'gate_probability',
+        0.997,
+        'Chi-square innovation gate (2 dof) probability; 0 disables gating.',
+        in_range(0.0, 0.999999),
+    ),
+    ParamSpec(
+        'use_landmarks',
+        False,
+        'Fuse measurements of the static landmarks (absolute aiding) from /landmarks.',
+    ),
+    ParamSpec(
+        'initial_pose',
+        [0.0, 0.0, 0.0],
+        'Prior pose [x m, y m, yaw rad] in map, used unless init_from_ground_truth.',
+        list_of_len(3),
+    ),
+    ParamSpec(
+        'initial_covariance',
+        [0.01, 0.01, 0.01],
+        'Diagonal of the prior covariance [m^2, m^2, rad^2]; also the prior after a reset.',
+        list_of_len(3, positive=True),
+    ),
+    ParamSpec(
+        'init_from_ground_truth',
+        True,
+        'Initialize the pose from the first ground_truth message (UTIAS replays).',
+    ),
+    ParamSpec(
+        'random_seed', 0, 'Seed of the random scheduler (combined with robot_id).', at_least(0)
+    ),
+    ParamSpec('frame_id', 'map', 'World frame of the published pose (REP-105).'),
+    ParamSpec(
+        'diagnostics_period', 1.0, 'Period of /diagnostics status [s].', at_least(0.0, strict=True)
+    ),
+)
+
+
+def validate(specs: Sequence[ParamSpec], values: Mapping[str, Any], *, node: str) -> None:
+    """Check every value; raise one ParameterError listing all problems."""
+    problems = []
+    for spec in specs:
+        value = values.get(spec.name, spec.default)
+        if spec.check is not None:
+            why = spec.check(value)
+            if why is not None:
+                problems.append(f'  {spec.name} = {value!r}: {why}')
+    if problems:
+        raise ParameterError(
+            f'{node}: invalid parameters:\n'
+            + '\n'.join(problems)
+            + '\nFix them in the params file or with --ros-args -p NAME:=VALUE.'
+        )
+
+
+def format_help(prog: str, summary: str, specs: Sequence[ParamSpec]) -> str:
+    """The text of ``<exe> --help``: usage and the parameter table."""
+    lines = [
+        f'usage: ros2 run dmv_sched {prog} [--ros-args -p NAME:=VALUE ... '
+        f'--params-file FILE -r __ns:=/robotN]',
+        '',
+        summary,
+        '',
+        'parameters (name, type, default: description):',
+    ]
+    for spec in specs:
+        kind = type(spec.default).__name__
+        if isinstance(spec.default, list):
+            kind = f'{type(spec.default[0]).__name__}[]' if spec.default else 'list'
+        lines.append(f'  {spec.name} ({kind}, {spec.default!r}): {spec.description}')
+    lines.append('')
+    lines.append('use_sim_time (bool, False) is honoured as on every ROS 2 node.')
+    return '\n'.join(lines)
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """True if -h/--help is given before any --ros-args."""
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            return False
+        if arg in ('-h', '--help'):
+            return True
+    return False

@@ -1,0 +1,79 @@
+"""Test-session set-up shared by every test.
+
+DDS isolation: discovery is machine-wide, so the session picks its own
+``ROS_DOMAIN_ID`` (from the pid, unless the caller set one) and restricts
+discovery to localhost before any test imports rclpy. Processes started through
+the ``procs`` fixture run in their own process group and are always stopped,
+also when the test fails.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+os.environ.setdefault('PYTHONUNBUFFERED', '1')
+
+
+class Procs:
+    """Starts processes for a test and stops every one of them afterwards."""
+
+    def __init__(self) -> None:
+        self._procs: list[subprocess.Popen] = []
+
+    def start(self, args: list[str], **kwargs) -> subprocess.Popen:
+        """Start ``args`` in a new process group (stdout/stderr piped as text by default)."""
+        kwargs.setdefault('stdout', subprocess.PIPE)
+        kwargs.setdefault('stderr', subprocess.PIPE)
+        kwargs.setdefault('text', True)
+        kwargs.setdefault('env', os.environ.copy())
+        proc = subprocess.Popen(args, start_new_session=True, **kwargs)
+        self._procs.append(proc)
+        return proc
+
+    def stop_all(self, grace_s: float = 5.0) -> None:
+        """SIGINT every group, then SIGKILL what is still alive after ``grace_s``."""
+        for proc in self._procs:
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace_s
+        for proc in self._procs:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                proc.wait()
+
+
+@pytest.fixture
+def procs():
+    """Process starter whose processes are stopped after the test, pass or fail."""
+    p = Procs()
+    try:
+        yield p
+    finally:
+        p.stop_all()
+
+
+@pytest.fixture(scope='session')
+def repo() -> Path:
+    """The repository root."""
+    return REPO
