@@ -283,3 +283,42 @@ def wants_help(argv: Sequence[str]) -> bool:
         if arg in ('-h', '--help'):
             return True
     return False
+
+
+PLAYER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('bag', '', 'Path of the rosbag2 bag to play (folder with metadata.yaml).'),
+    ParamSpec(
+        'rate', 1.0, 'Playback rate: bag seconds per wall second (> 0).', at_least(0.0, strict=True)
+    ),
+    ParamSpec('start_offset', 0.0, 'Skip this much of the bag from its start [s].', at_least(0.0)),
+    ParamSpec('duration', 0.0, 'Play this much bag time [s]; 0: to the end.', at_least(0.0)),
+    ParamSpec(
+        'loops',
+        1,
+        'Times to play the bag; each loop restarts the clock (time jumps back).',
+        at_least(1),
+    ),
+    ParamSpec('publish_clock', True, 'Publish /clock (rosgraph_msgs/Clock) from bag time.'),
+    ParamSpec(
+        'clock_rate',
+        100.0,
+        'Rate of /clock in bag time [Hz] between messages (>= 1).',
+        at_least(1.0),
+    ),
+    ParamSpec('topics', [''], 'Topics to play; [""]: all.'),
+    ParamSpec(
+        'wait_subscribers',
+        0,
+        'Before playing, wait until every played topic has this many subscribers.',
+        at_least(0),
+    ),
+    ParamSpec(
+        'wait_timeout', 30.0, 'Longest wait for subscribers [s]; then play anyway.', at_least(0.0)
+    ),
+    ParamSpec(
+        'drain_time',
+        1.0,
+        'Wall time to stay up after the last message so reliable readers get it [s].',
+        at_least(0.0),
+    ),
+)

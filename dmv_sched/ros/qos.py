@@ -1,0 +1,79 @@
+"""QoS conversions and the project's per-topic QoS choices.
+
+rosbag2 stores each connection's offered QoS; rosbags and rclpy use the same
+numeric policy values (those of rmw), so conversion is by value.
+"""
+
+from __future__ import annotations
+
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+#: /clock as ros2 bag play offers it: latest only, best effort.
+CLOCK_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Sensor streams replayed from bags (odometry, measurements, ground truth): reliable,
+#: so a replay is lossless when the reader keeps up; a deep queue absorbs bursts.
+STREAM_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Data published once that late joiners must still get (the landmark map).
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def _duration(t) -> Duration | None:
+    """Convert a rosbags QosTime to a Duration; None if unset (0 or the infinite sentinel)."""
+    sec, nsec = int(t.sec), int(t.nsec)
+    if (sec == 0 and nsec == 0) or sec >= 0x7FFFFFFF:
+        return None
+    return Duration(seconds=sec, nanoseconds=nsec)
+
+
+def qos_from_bag(profiles, default: QoSProfile = STREAM_QOS) -> QoSProfile:
+    """The QoS to publish a bag connection with: its first offered profile, else default.
+
+    Depth is raised to the default's so a fast replay does not overrun readers that
+    asked for more history than the recorder's publisher used.
+    """
+    if not profiles:
+        return default
+    p = profiles[0]
+    kwargs = {
+        'history': HistoryPolicy(int(p.history)) if int(p.history) in (1, 2) else default.history,
+        'depth': max(int(p.depth), default.depth),
+        'reliability': ReliabilityPolicy(int(p.reliability))
+        if int(p.reliability) in (1, 2)
+        else default.reliability,
+        'durability': DurabilityPolicy(int(p.durability))
+        if int(p.durability) in (1, 2)
+        else default.durability,
+    }
+    if int(p.liveliness) in (1, 3):
+        kwargs['liveliness'] = LivelinessPolicy(int(p.liveliness))
+    for name in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+        d = _duration(getattr(p, name))
+        if d is not None:
+            kwargs[name] = d
+    if kwargs['durability'] == DurabilityPolicy.TRANSIENT_LOCAL:
+        kwargs['depth'] = max(int(p.depth), 1)
+    return QoSProfile(**kwargs)

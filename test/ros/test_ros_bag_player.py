@@ -1,0 +1,130 @@
+"""bag_player replays a short bag into a subscriber process: counts, order, timing."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+HERE = Path(__file__).resolve().parent
+PLAYER = Path(get_package_prefix('dmv_sched')) / 'lib' / 'dmv_sched' / 'bag_player'
+
+pytestmark = pytest.mark.ros
+
+T0 = 1_248_444_175_000_000_000
+HZ = 50
+SECONDS = 2.0
+
+
+def write_bag(path: Path, storage: StoragePlugin) -> int:
+    """Two TwistStamped topics at HZ for SECONDS; linear.x carries the record index."""
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    Twist = ts.types['geometry_msgs/msg/TwistStamped']
+    Header = ts.types['std_msgs/msg/Header']
+    Time = ts.types['builtin_interfaces/msg/Time']
+    V3 = ts.types['geometry_msgs/msg/Vector3']
+    T = ts.types['geometry_msgs/msg/Twist']
+    n = 0
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        conns = [
+            writer.add_connection(f'/robot{k}/odom_input', Twist.__msgtype__, typestore=ts)
+            for k in (1, 2)
+        ]
+        for i in range(int(HZ * SECONDS)):
+            for k, conn in enumerate(conns):
+                t = T0 + i * (1_000_000_000 // HZ) + k * 1_000_000
+                sec, nsec = divmod(t, 1_000_000_000)
+                msg = Twist(
+                    Header(Time(sec, nsec), f'robot{k + 1}/base_link'),
+                    T(V3(float(n), 0.0, 0.0), V3(0.0, 0.0, 0.0)),
+                )
+                writer.write(conn, t, ts.serialize_cdr(msg, Twist.__msgtype__))
+                n += 1
+    return n
+
+
+@pytest.mark.parametrize('storage', [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
+def test_player_counts_order_and_rate(procs, tmp_path, storage):
+    bag = tmp_path / 'bag'
+    total = write_bag(bag, storage)
+    topics = ['/robot1/odom_input', '/robot2/odom_input']
+    rec = procs.start([sys.executable, str(HERE / 'peer_recorder.py'), str(total), *topics])
+    assert rec.stdout.readline().strip() == 'READY'
+    rate = 2.0
+    player = procs.start(
+        [
+            str(PLAYER),
+            '--ros-args',
+            '-p',
+            f'bag:={bag}',
+            '-p',
+            f'rate:={rate}',
+            '-p',
+            'wait_subscribers:=1',
+            '-p',
+            'drain_time:=0.5',
+        ]
+    )
+    out, err = rec.communicate(timeout=60)
+    pout, perr = player.communicate(timeout=60)
+    assert player.returncode == 0, perr
+    summary = json.loads(pout.strip().splitlines()[-1])['bag_player']
+    assert summary['messages'] == total
+    data = json.loads(out.strip().splitlines()[-1])
+    records = data['records']
+    assert len(records) == total
+    # every record once, per topic in bag order
+    for topic in topics:
+        idx = [r[2] for r in records if r[0] == topic]
+        assert idx == sorted(idx) and len(idx) == total // 2
+    assert sorted(r[2] for r in records) == [float(i) for i in range(total)]
+    # rate scaling: wall span of arrivals ~ bag span / rate
+    stamps = np.array([r[1] for r in records], dtype=np.int64)
+    wall = np.array([r[3] for r in records])
+    bag_span = (stamps.max() - stamps.min()) / 1e9
+    wall_span = wall.max() - wall.min()
+    assert wall_span == pytest.approx(bag_span / rate, rel=0.15)
+    # arrival times follow bag times scaled by rate (least-squares slope)
+    slope = np.polyfit((stamps - stamps.min()) / 1e9, wall - wall.min(), 1)[0]
+    assert slope == pytest.approx(1.0 / rate, rel=0.05)
+    # /clock: monotone sim time covering the bag
+    clocks = np.array([c[0] for c in data['clocks']], dtype=np.int64)
+    assert len(clocks) > 10
+    assert np.all(np.diff(clocks) >= 0)
+    assert clocks.min() <= stamps.min() + 20_000_000 and clocks.max() >= stamps.max() - 20_000_000
+
+
+def test_player_rejects_missing_bag(tmp_path, procs):
+    player = procs.start([str(PLAYER), '--ros-args', '-p', f'bag:={tmp_path / "nope"}'])
+    _, err = player.communicate(timeout=60)
+    assert player.returncode == 1
+    assert 'is not a rosbag2 bag' in err and 'nope' in err
+
+
+def test_player_rejects_unknown_message_type(tmp_path, procs):
+    bag = tmp_path / 'bag'
+    from rosbags.typesys import get_types_from_msg
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts.register(get_types_from_msg('float64 value', 'unknown_pkg/msg/Mystery'))
+    Mystery = ts.types['unknown_pkg/msg/Mystery']
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection('/mystery', 'unknown_pkg/msg/Mystery', typestore=ts)
+        writer.write(conn, T0, ts.serialize_cdr(Mystery(1.0), 'unknown_pkg/msg/Mystery'))
+    player = procs.start([str(PLAYER), '--ros-args', '-p', f'bag:={bag}'])
+    _, err = player.communicate(timeout=60)
+    assert player.returncode == 1
+    assert "'/mystery'" in err and 'unknown_pkg/msg/Mystery' in err
+
+
+def test_player_help_lists_parameters():
+    import subprocess
+
+    res = subprocess.run([str(PLAYER), '--help'], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0
+    for name in ('bag', 'rate', 'start_offset', 'loops', 'publish_clock'):
+        assert f'  {name} (' in res.stdout
