@@ -1,6 +1,6 @@
 # A robot's belief: its pose estimate and the error covariance, in the world
 # frame "map" (REP-105). Deliberately compact: 3 + 9 numbers for the full
-# form, 2 + 4 for the compact form; belief size is what the communication
+# form, 2 + 3 for the compact form; belief size is what the communication
 # claims of the seed paper are about.
 
 # Robot id of the owner (1-based).
@@ -19,6 +19,7 @@ uint8 form
 # State [x [m], y [m], yaw [rad]] (FULL) or [x [m], y [m]] (COMPACT).
 float64[] state
 
-# Row-major covariance of the state above: 9 entries (FULL, units m^2, m rad,
-# rad^2) or 4 entries (COMPACT, m^2). Symmetric positive definite.
+# Covariance of the state above, symmetric positive definite:
+# FULL: the 3x3 matrix row-major, 9 entries (units m^2, m rad, rad^2);
+# COMPACT: the unique entries [Pxx, Pxy, Pyy] of the 2x2 position block (m^2).
 float64[] covariance
