@@ -1,0 +1,329 @@
+"""Input feature vectors of the trace surrogate (numpy only).
+
+The surrogate predicts ``trace(P_i+)`` of one DMV update of robot i with a relative
+measurement of teammate j from information robot i has locally plus the scalar metadata
+``trace(P_j-)`` broadcast by j (Eqs. (9)-(10) of the seed paper). Symbols, per candidate j:
+
+- ``x_i`` = (x [m], y [m], phi [rad]): i's propagated (prior) state estimate, world frame;
+- ``P_i`` (3, 3): its covariance, units m^2 (position), rad^2 (heading), m rad (cross);
+- ``R`` (2, 2): covariance of the range-bearing measurement, [m^2, m rad; m rad, rad^2];
+- ``trace_j``: ``trace(P_j-)`` of the teammate [m^2 + rad^2] (the broadcast metadata);
+- ``z`` = (range [m], bearing [rad]): the measurement i took of j, bearing being the
+  direction of j in i's body frame (UTIAS convention, ``atan2(dy, dx) - phi_i``).
+
+Feature sets (:data:`FEATURE_SETS`; columns in this order):
+
+``paper16`` (v1), the seed paper's 16 features, kept for reproduction::
+
+    0-2    x, y, phi                       x_i as is (phi wrapped into [-pi, pi))
+    3-11   P00 P01 P02 P10 P11 P12 P20 P21 P22   P_i flattened row-major (all 9)
+    12-14  R00 R01 R11                     the unique entries of R
+    15     trace_j
+
+  It has two known flaws: the raw heading jumps at +-pi, and the absolute position makes the
+  map translation-variant; worse, it says nothing about where j is, although the DMV
+  Jacobians depend on the line of sight to j.
+
+``paper16+z`` (v1), the ablation of the brief: ``paper16`` followed by the measurement::
+
+    16-17  z_range, z_bearing
+
+``los12`` (v1), invariant features (uses z). The update depends on the world frame only
+through the line of sight, at world angle ``theta = phi + z_bearing``; rotating P_i's
+position block into the (along, across) line-of-sight frame by ``C = rot(theta)`` removes
+the dependence on x, y and phi altogether, and logarithms tame the six decades the traces
+span::
+
+    0      log trace(P_i)
+    1-6    (C^T P_pos C)_ll, _la, _aa, (C^T P_pos,phi)_l, _a, P_phiphi, each / trace(P_i)
+    7      log z_range
+    8-9    log R00, log R11
+    10     R01 / sqrt(R00 R11)
+    11     log trace_j
+
+Normalization (zero mean, unit variance per column) is not done here: the first step of the
+exported ONNX graph is the training set's ``StandardScaler``, so callers pass these raw
+vectors. ``build_features`` is vectorized over the m candidates of one robot and returns
+float32, the ONNX input type.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from dmv_sched.learning.errors import LearningError
+
+_P_NAMES = tuple(f'P{r}{c}' for r in range(3) for c in range(3))
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """An ordered feature vector of the surrogate.
+
+    Attributes:
+        name: registry key, e.g. ``'paper16'``.
+        names: the column names in order; ``len(names)`` is the feature count F.
+        version: bumped whenever the meaning of a column changes.
+        uses_z: whether the vector needs the measurement z (range, bearing).
+        description: one line for model cards and ``--help``.
+
+    """
+
+    name: str
+    names: tuple[str, ...]
+    version: int
+    uses_z: bool
+    description: str
+
+    @property
+    def n_features(self) -> int:
+        """Feature count F."""
+        return len(self.names)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form, as written in the model card."""
+        return {
+            'name': self.name,
+            'version': self.version,
+            'n_features': self.n_features,
+            'names': list(self.names),
+            'uses_z': self.uses_z,
+            'description': self.description,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object], where: str = 'model card') -> FeatureSpec:
+        """The registered spec that ``data`` (from :meth:`to_dict`) describes.
+
+        Raises:
+            LearningError: unknown name, or version / names differing from this package's.
+
+        """
+        try:
+            name = str(data['name'])
+            version = int(data['version'])  # type: ignore[arg-type]
+            names = tuple(str(n) for n in data['names'])  # type: ignore[union-attr]
+        except (KeyError, TypeError, ValueError) as err:
+            msg = f'{where}: feature spec {dict(data)!r} lacks name/version/names ({err})'
+            raise LearningError(msg) from err
+        spec = get_feature_spec(name)
+        if version != spec.version or names != spec.names:
+            msg = (
+                f'{where}: feature set {name!r} v{version} with columns {list(names)} does '
+                f'not match this package, which builds v{spec.version} with columns '
+                f'{list(spec.names)}; retrain the model with `dmv-sched train --features {name}`'
+            )
+            raise LearningError(msg)
+        return spec
+
+
+@dataclass(frozen=True)
+class _Entry:
+    spec: FeatureSpec
+    build: Callable[..., np.ndarray]
+    prior_trace: Callable[[np.ndarray], np.ndarray]
+
+
+def _paper16(x, P, R, trace_j, z):
+    m = trace_j.shape[0]
+    out = np.empty((m, 16), dtype=np.float64)
+    out[:, 0:2] = x[:, 0:2]
+    out[:, 2] = _wrap(x[:, 2])
+    out[:, 3:12] = P.reshape(m, 9)
+    out[:, 12] = R[:, 0, 0]
+    out[:, 13] = R[:, 0, 1]
+    out[:, 14] = R[:, 1, 1]
+    out[:, 15] = trace_j
+    return out
+
+
+def _paper16_z(x, P, R, trace_j, z):
+    return np.concatenate([_paper16(x, P, R, trace_j, z), z[:, 0:1], _wrap(z[:, 1:2])], axis=1)
+
+
+def _los12(x, P, R, trace_j, z):
+    _positive(z[:, 0], 'z range')
+    _positive(trace_j, 'trace_j')
+    _positive(R[:, 0, 0], 'R00')
+    _positive(R[:, 1, 1], 'R11')
+    tr = np.trace(P, axis1=1, axis2=2)
+    _positive(tr, 'trace(P_i)')
+    theta = x[:, 2] + z[:, 1]
+    c, s = np.cos(theta), np.sin(theta)
+    a00, a01, a11 = P[:, 0, 0], 0.5 * (P[:, 0, 1] + P[:, 1, 0]), P[:, 1, 1]
+    b0, b1 = 0.5 * (P[:, 0, 2] + P[:, 2, 0]), 0.5 * (P[:, 1, 2] + P[:, 2, 1])
+    out = np.empty((trace_j.shape[0], 12), dtype=np.float64)
+    out[:, 0] = np.log(tr)
+    # C^T A C with C = [e_l e_a], e_l = (c, s), e_a = (-s, c)
+    out[:, 1] = (c * c * a00 + 2.0 * c * s * a01 + s * s * a11) / tr
+    out[:, 2] = (-c * s * a00 + (c * c - s * s) * a01 + c * s * a11) / tr
+    out[:, 3] = (s * s * a00 - 2.0 * c * s * a01 + c * c * a11) / tr
+    out[:, 4] = (c * b0 + s * b1) / tr
+    out[:, 5] = (-s * b0 + c * b1) / tr
+    out[:, 6] = P[:, 2, 2] / tr
+    out[:, 7] = np.log(z[:, 0])
+    out[:, 8] = np.log(R[:, 0, 0])
+    out[:, 9] = np.log(R[:, 1, 1])
+    out[:, 10] = 0.5 * (R[:, 0, 1] + R[:, 1, 0]) / np.sqrt(R[:, 0, 0] * R[:, 1, 1])
+    out[:, 11] = np.log(trace_j)
+    return out
+
+
+def _trace_paper(features: np.ndarray) -> np.ndarray:
+    f = np.asarray(features, dtype=np.float64)
+    return f[:, 3] + f[:, 7] + f[:, 11]
+
+
+def _trace_los(features: np.ndarray) -> np.ndarray:
+    return np.exp(np.asarray(features, dtype=np.float64)[:, 0])
+
+
+_PAPER16_NAMES = ('x', 'y', 'phi', *_P_NAMES, 'R00', 'R01', 'R11', 'trace_Pj')
+_LOS12_NAMES = (
+    'log_trace_Pi',
+    'Pll_n',
+    'Pla_n',
+    'Paa_n',
+    'Plphi_n',
+    'Paphi_n',
+    'Pphiphi_n',
+    'log_z_range',
+    'log_R00',
+    'log_R11',
+    'rho_R',
+    'log_trace_Pj',
+)
+
+_REGISTRY: dict[str, _Entry] = {
+    'paper16': _Entry(
+        FeatureSpec(
+            'paper16',
+            _PAPER16_NAMES,
+            1,
+            False,
+            "the seed paper's 16: x_i (3), P_i row-major (9), R unique (3), trace(P_j)",
+        ),
+        _paper16,
+        _trace_paper,
+    ),
+    'paper16+z': _Entry(
+        FeatureSpec(
+            'paper16+z',
+            (*_PAPER16_NAMES, 'z_range', 'z_bearing'),
+            1,
+            True,
+            'paper16 followed by the measurement z = (range, bearing)',
+        ),
+        _paper16_z,
+        _trace_paper,
+    ),
+    'los12': _Entry(
+        FeatureSpec(
+            'los12',
+            _LOS12_NAMES,
+            1,
+            True,
+            'invariant: log trace(P_i), P_i in the line-of-sight frame / trace, log range, '
+            'log R, rho_R, log trace(P_j)',
+        ),
+        _los12,
+        _trace_los,
+    ),
+}
+
+#: feature-set name -> its :class:`FeatureSpec`
+FEATURE_SETS: Mapping[str, FeatureSpec] = {k: v.spec for k, v in _REGISTRY.items()}
+
+
+def get_feature_spec(name: str | FeatureSpec) -> FeatureSpec:
+    """The registered spec called ``name`` (a spec passes through after a registry check).
+
+    Raises:
+        LearningError: unknown name.
+
+    """
+    key = name.name if isinstance(name, FeatureSpec) else name
+    if key not in _REGISTRY:
+        msg = f'unknown feature set {key!r}; known: {", ".join(sorted(_REGISTRY))}'
+        raise LearningError(msg)
+    return _REGISTRY[key].spec
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _positive(values: np.ndarray, what: str) -> None:
+    bad = np.flatnonzero(~(values > 0))
+    if bad.size:
+        k = int(bad[0])
+        msg = f'{what} must be > 0 for the log features; row {k} has {float(values[k])!r}'
+        raise LearningError(msg)
+
+
+def _as_rows(value, name: str, tail: tuple[int, ...], m: int) -> np.ndarray:
+    """``value`` as float64 of shape (m, *tail), broadcasting a single (tail) entry."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape == tail:
+        return np.broadcast_to(arr, (m, *tail))
+    if arr.shape == (m, *tail):
+        return arr
+    msg = f'{name} has shape {arr.shape}; expected {tail} or {(m, *tail)} for m = {m} candidates'
+    raise LearningError(msg)
+
+
+def build_features(
+    spec: str | FeatureSpec,
+    x_i: np.ndarray,
+    P_i: np.ndarray,
+    R: np.ndarray,
+    trace_j: np.ndarray,
+    z: np.ndarray | None = None,
+) -> np.ndarray:
+    """Feature rows of m candidates, one row per teammate j, float32 (m, F).
+
+    Args:
+        spec: a :class:`FeatureSpec` or its name.
+        x_i: (3,) prior state of robot i [m, m, rad], or (m, 3) per row (training data).
+        P_i: (3, 3) its covariance, or (m, 3, 3).
+        R: (2, 2) measurement covariance [m^2, rad^2], or (m, 2, 2) per candidate.
+        trace_j: (m,) ``trace(P_j-)`` of each candidate [m^2 + rad^2].
+        z: (m, 2) measurements (range [m], bearing [rad]) of each candidate; needed when
+            ``spec.uses_z``, ignored otherwise.
+
+    Returns:
+        The raw (un-normalized) features in the column order of ``spec.names``.
+
+    Raises:
+        LearningError: unknown spec, inconsistent shapes, z missing although needed, or a
+            non-positive value where a set takes its logarithm.
+
+    """
+    entry = _REGISTRY[get_feature_spec(spec).name]
+    tj = np.asarray(trace_j, dtype=np.float64)
+    if tj.ndim != 1:
+        msg = f'trace_j has shape {tj.shape}; expected (m,), one trace per candidate'
+        raise LearningError(msg)
+    m = tj.shape[0]
+    x = _as_rows(x_i, 'x_i', (3,), m)
+    P = _as_rows(P_i, 'P_i', (3, 3), m)
+    Rm = _as_rows(R, 'R', (2, 2), m)
+    if entry.spec.uses_z:
+        if z is None:
+            msg = f'feature set {entry.spec.name!r} needs the measurements z (m, 2); got None'
+            raise LearningError(msg)
+        zz = _as_rows(z, 'z', (2,), m)
+    else:
+        zz = np.zeros((m, 2))
+    return entry.build(x, P, Rm, tj, zz).astype(np.float32)
+
+
+def prior_trace(spec: str | FeatureSpec, features: np.ndarray) -> np.ndarray:
+    """``trace(P_i-)`` recovered from feature rows (m, F) of ``spec``, float64 (m,).
+
+    Used to undo a ``log_ratio`` target, ``trace(P_i+) = trace(P_i-) exp(output)``.
+    """
+    return _REGISTRY[get_feature_spec(spec).name].prior_trace(features)

@@ -1,0 +1,408 @@
+"""Training of the trace surrogate and its export to ONNX (the optional ``train`` extra).
+
+The model is the seed paper's Table II, as a scikit-learn pipeline
+
+    Pipeline(StandardScaler, MLPRegressor(4 hidden layers x 14 ReLU, linear output))
+
+trained by Adam (learning rate 0.01, mini-batches of 256) on the mean squared error for a
+fixed 200 epochs (no early stopping). The whole pipeline is exported with skl2onnx, so the
+feature normalization is part of the ONNX graph and a robot feeds raw features
+(:mod:`dmv_sched.learning.features`) to :class:`~dmv_sched.learning.surrogate.Surrogate`.
+
+Regression target (``TrainConfig.target``; the card's ``target.transform``):
+
+- ``identity``: ``Y = trace(P_i+)``, the paper's;
+- ``log``: ``log Y``;
+- ``log_ratio``: ``log(Y / trace(P_i-))``, the log of the fraction of the prior trace that
+  the update keeps (<= about 0). The traces span six decades; a squared error on ``Y``
+  weighs only the largest ones, so the small traces of a well-localized robot are predicted
+  with large relative errors. The loss is still the MSE, on the transformed target.
+
+sklearn's ``loss_curve_`` is half the mean squared error (plus the L2 term); the histories
+here report the MSE itself.
+
+scikit-learn, skl2onnx and onnx are imported inside the functions that need them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dmv_sched.learning.errors import LearningError
+from dmv_sched.learning.features import FeatureSpec, get_feature_spec, prior_trace
+from dmv_sched.learning.surrogate import CARD_FORMAT, INPUT_NAME, TARGET_TRANSFORMS
+
+#: the paper's split of its 50,987 samples (train, dev, test)
+PAPER_SPLIT = (40_987, 5_000, 5_000)
+PAPER_SAMPLES = sum(PAPER_SPLIT)
+CARD_VERSION = 1
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyper-parameters of the MLP (defaults: the seed paper's Table II).
+
+    Attributes:
+        hidden: units of each hidden layer.
+        learning_rate: Adam's initial (and constant) learning rate.
+        batch_size: mini-batch size.
+        epochs: passes over the training set, all run (no early stopping).
+        alpha: L2 penalty; 0, the paper's loss being the plain MSE.
+        target: regression target, one of ``identity``, ``log``, ``log_ratio``.
+        seed: seed of the weight initialization and the mini-batch shuffling.
+
+    """
+
+    hidden: tuple[int, ...] = (14, 14, 14, 14)
+    learning_rate: float = 0.01
+    batch_size: int = 256
+    epochs: int = 200
+    alpha: float = 0.0
+    target: str = 'log_ratio'
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        """Validate."""
+        if self.target not in TARGET_TRANSFORMS:
+            msg = f'target {self.target!r} is not one of {TARGET_TRANSFORMS}'
+            raise LearningError(msg)
+        if not self.hidden or any(int(h) < 1 for h in self.hidden):
+            raise LearningError(f'hidden layers {self.hidden!r} must be positive unit counts')
+        if self.epochs < 1 or self.batch_size < 1 or not self.learning_rate > 0:
+            msg = (
+                f'epochs {self.epochs!r}, batch size {self.batch_size!r} and learning rate '
+                f'{self.learning_rate!r} must be positive'
+            )
+            raise LearningError(msg)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form for the model card."""
+        out = dataclasses.asdict(self)
+        out['hidden'] = list(self.hidden)
+        out.update(
+            activation='relu',
+            output='linear',
+            solver='adam',
+            loss='mse',
+            early_stopping=False,
+            shuffle=True,
+            scaler='StandardScaler',
+        )
+        return out
+
+
+def n_parameters(n_features: int, hidden: tuple[int, ...]) -> int:
+    """Weights and biases of a fully connected MLP with one output."""
+    sizes = (n_features, *hidden, 1)
+    return sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+
+
+def encode_target(transform: str, y: np.ndarray, features: np.ndarray, spec) -> np.ndarray:
+    """Regression target of labels ``y = trace(P_i+)`` under ``transform``."""
+    y = np.asarray(y, dtype=np.float64)
+    if transform == 'identity':
+        return y
+    if not (y > 0).all():
+        raise LearningError(f'the {transform!r} target needs trace(P_i+) > 0; min is {y.min()!r}')
+    if transform == 'log':
+        return np.log(y)
+    if transform == 'log_ratio':
+        return np.log(y / prior_trace(spec, features))
+    raise LearningError(f'target {transform!r} is not one of {TARGET_TRANSFORMS}')
+
+
+def decode_target(transform: str, t: np.ndarray, features: np.ndarray, spec) -> np.ndarray:
+    """``trace(P_i+)`` from a model output ``t`` (the inverse of :func:`encode_target`)."""
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    if transform == 'identity':
+        return t
+    if transform == 'log':
+        return np.exp(t)
+    if transform == 'log_ratio':
+        return prior_trace(spec, features) * np.exp(t)
+    raise LearningError(f'target {transform!r} is not one of {TARGET_TRANSFORMS}')
+
+
+def regression_metrics(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
+    """R^2, MAPE [%], median APE [%], RMSE [m^2+rad^2] and R^2 of the logs."""
+    y = np.asarray(y_true, dtype=np.float64)
+    p = np.asarray(y_pred, dtype=np.float64)
+    ss_res = float(np.sum((y - p) ** 2))
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    ape = np.abs(p - y) / np.abs(y)
+    out = {
+        'n': int(y.size),
+        'r2': 1.0 - ss_res / ss_tot if ss_tot > 0 else float('nan'),
+        'mape_pct': float(100.0 * ape.mean()),
+        'median_ape_pct': float(100.0 * np.median(ape)),
+        'p95_ape_pct': float(100.0 * np.percentile(ape, 95)),
+        'rmse': float(np.sqrt(ss_res / y.size)),
+    }
+    if (y > 0).all() and (p > 0).all():
+        ly, lp = np.log(y), np.log(p)
+        out['r2_log'] = float(1.0 - np.sum((ly - lp) ** 2) / np.sum((ly - ly.mean()) ** 2))
+    return out
+
+
+def selection_metrics(y_true: np.ndarray, y_pred: np.ndarray, group: np.ndarray) -> dict:
+    """How often the predicted best candidate of a group is the true best (smallest trace).
+
+    Groups are the candidates of one robot at one step (``group`` ids); groups with one
+    candidate are skipped. ``regret_pct`` is the mean excess of the chosen candidate's true
+    ``trace(P_i+)`` over the best one's, in percent of the best.
+    """
+    y = np.asarray(y_true, dtype=np.float64)
+    p = np.asarray(y_pred, dtype=np.float64)
+    g = np.asarray(group)
+    order = np.argsort(g, kind='stable')
+    g, y, p = g[order], y[order], p[order]
+    starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    ends = np.r_[starts[1:], g.size]
+    hits, regrets = [], []
+    for a, b in zip(starts, ends, strict=True):
+        if b - a < 2:
+            continue
+        best = a + int(np.argmin(y[a:b]))
+        chosen = a + int(np.argmin(p[a:b]))
+        hits.append(best == chosen)
+        regrets.append((y[chosen] - y[best]) / y[best])
+    if not hits:
+        return {'groups': 0}
+    return {
+        'groups': len(hits),
+        'top1_accuracy': float(np.mean(hits)),
+        'regret_pct': float(100.0 * np.mean(regrets)),
+    }
+
+
+def make_pipeline(config: TrainConfig):
+    """Unfitted ``Pipeline(StandardScaler, MLPRegressor)`` of ``config``."""
+    from sklearn.neural_network import MLPRegressor
+    from sklearn.pipeline import Pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    mlp = MLPRegressor(
+        hidden_layer_sizes=tuple(int(h) for h in config.hidden),
+        activation='relu',
+        solver='adam',
+        alpha=config.alpha,
+        batch_size=config.batch_size,
+        learning_rate='constant',
+        learning_rate_init=config.learning_rate,
+        max_iter=config.epochs,
+        shuffle=True,
+        random_state=config.seed,
+        tol=0.0,
+        n_iter_no_change=10**9,
+        early_stopping=False,
+    )
+    return Pipeline([('scaler', StandardScaler()), ('mlp', mlp)])
+
+
+@dataclass
+class History:
+    """Per-epoch losses (MSE on the transformed target) and the wall time [s]."""
+
+    train_mse: list[float] = field(default_factory=list)
+    dev_mse: list[float] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def fit_pipeline(
+    X: np.ndarray,
+    t: np.ndarray,
+    config: TrainConfig,
+    X_dev: np.ndarray | None = None,
+    t_dev: np.ndarray | None = None,
+    progress: Callable[[int, History], None] | None = None,
+):
+    """Fit the pipeline epoch by epoch on features ``X`` and transformed targets ``t``.
+
+    The scaler is fitted once on ``X``; then ``MLPRegressor.partial_fit`` makes one shuffled
+    pass of mini-batches per epoch (Adam's state carries over), so the dev loss can be
+    recorded after every epoch and progress reported.
+
+    Returns:
+        (fitted pipeline, :class:`History`).
+
+    """
+    X = np.asarray(X, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    if not (np.isfinite(X).all() and np.isfinite(t).all()):
+        raise LearningError('training features or targets contain NaN or inf')
+    pipe = make_pipeline(config)
+    scaler, mlp = pipe.named_steps['scaler'], pipe.named_steps['mlp']
+    start = time.perf_counter()
+    Xs = scaler.fit_transform(X)
+    Xd = scaler.transform(np.asarray(X_dev, dtype=np.float64)) if X_dev is not None else None
+    history = History()
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', category=UserWarning)
+        for epoch in range(config.epochs):
+            mlp.partial_fit(Xs, t)
+            history.train_mse.append(2.0 * float(mlp.loss_curve_[-1]))
+            if Xd is not None:
+                history.dev_mse.append(float(np.mean((mlp.predict(Xd) - t_dev) ** 2)))
+            history.wall_time_s = time.perf_counter() - start
+            if progress is not None:
+                progress(epoch + 1, history)
+    history.wall_time_s = time.perf_counter() - start
+    return pipe, history
+
+
+def export_onnx(pipe, n_features: int) -> bytes:
+    """The fitted pipeline as a serialized ONNX model, input float32 ``features`` [N, F]."""
+    from skl2onnx import convert_sklearn
+    from skl2onnx.common.data_types import FloatTensorType
+
+    try:
+        model = convert_sklearn(
+            pipe,
+            name='dmv_sched_surrogate_trace',
+            initial_types=[(INPUT_NAME, FloatTensorType([None, int(n_features)]))],
+            doc_string='trace(P_i+) surrogate of a DMV update (dmv_sched)',
+        )
+    except Exception as err:  # skl2onnx raises many types
+        raise LearningError(f'skl2onnx cannot export the pipeline: {err}') from err
+    return model.SerializeToString()
+
+
+def onnx_raw_outputs(onnx_bytes: bytes, X: np.ndarray) -> np.ndarray:
+    """Raw graph outputs (transformed target) of ``X`` (cast to float32), float64 (m,)."""
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(onnx_bytes, providers=['CPUExecutionProvider'])
+    out = session.run(None, {INPUT_NAME: np.ascontiguousarray(X, dtype=np.float32)})[0]
+    return np.asarray(out, dtype=np.float64).reshape(-1)
+
+
+def onnx_agreement(onnx_bytes: bytes, pipe, X: np.ndarray) -> dict[str, float]:
+    """Largest ONNX-vs-sklearn difference on ``X``, both fed the same float32 values.
+
+    ``max_abs_output`` compares the raw outputs (transformed target), ``max_rel_trace`` the
+    decoded traces relative to sklearn's (the transforms are monotone, so for ``log`` and
+    ``log_ratio`` the relative trace error is about the absolute output error).
+    """
+    X32 = np.ascontiguousarray(X, dtype=np.float32)
+    ref = pipe.predict(X32.astype(np.float64))
+    got = onnx_raw_outputs(onnx_bytes, X32)
+    return {'n': int(X32.shape[0]), 'max_abs_output': float(np.max(np.abs(got - ref)))}
+
+
+def model_card(
+    *,
+    spec: FeatureSpec,
+    config: TrainConfig,
+    onnx_bytes: bytes,
+    model_file: str,
+    data: dict,
+    metrics: dict,
+    history: History,
+    extra: dict | None = None,
+) -> dict:
+    """The JSON model card of a trained surrogate."""
+    import hashlib
+    import platform
+
+    import onnxruntime
+    import skl2onnx
+    import sklearn
+
+    card = {
+        'format': CARD_FORMAT,
+        'card_version': CARD_VERSION,
+        'model_file': model_file,
+        'sha256': hashlib.sha256(onnx_bytes).hexdigest(),
+        'onnx': {'input_name': INPUT_NAME, 'input_dtype': 'float32', 'n_features': spec.n_features},
+        'target': {
+            'name': 'trace(P_i+)',
+            'units': 'm^2 + rad^2',
+            'transform': config.target,
+        },
+        'features': spec.to_dict(),
+        'normalization': 'StandardScaler of the training split, inside the ONNX graph',
+        'data': data,
+        'hyperparameters': config.to_dict(),
+        'n_parameters': n_parameters(spec.n_features, config.hidden),
+        'metrics': metrics,
+        'training': {
+            'wall_time_s': round(history.wall_time_s, 2),
+            'final_train_mse': history.train_mse[-1] if history.train_mse else None,
+            'final_dev_mse': history.dev_mse[-1] if history.dev_mse else None,
+            'n_jobs': 1,
+        },
+        'versions': {
+            'python': platform.python_version(),
+            'numpy': np.__version__,
+            'scikit-learn': sklearn.__version__,
+            'skl2onnx': skl2onnx.__version__,
+            'onnxruntime': onnxruntime.__version__,
+        },
+    }
+    if extra:
+        card.update(extra)
+    return card
+
+
+def write_model(out_dir: str | Path, stem: str, onnx_bytes: bytes, card: dict) -> Path:
+    """Write ``stem.onnx`` and ``stem.json`` into ``out_dir``; returns the .onnx path."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        model_path = out / f'{stem}.onnx'
+        model_path.write_bytes(onnx_bytes)
+        (out / f'{stem}.json').write_text(json.dumps(card, indent=2) + '\n', encoding='utf-8')
+    except OSError as err:
+        raise LearningError(f'cannot write the model to {str(out)!r}: {err}') from err
+    return model_path
+
+
+def split_indices(n_total: int, split: tuple[int, int, int]) -> tuple[slice, slice, slice]:
+    """Consecutive train / dev / test slices (samples are generated in random order)."""
+    n_train, n_dev, n_test = split
+    if min(split) < 1 or sum(split) != n_total:
+        msg = f'split {split} must be three positive sizes summing to the {n_total} samples'
+        raise LearningError(msg)
+    return slice(0, n_train), slice(n_train, n_train + n_dev), slice(n_train + n_dev, n_total)
+
+
+def scaled_split(n_samples: int) -> tuple[int, int, int]:
+    """The paper's split proportions (about 80.4 / 9.8 / 9.8 %) for ``n_samples``."""
+    if n_samples == PAPER_SAMPLES:
+        return PAPER_SPLIT
+    n_dev = max(1, round(n_samples * PAPER_SPLIT[1] / PAPER_SAMPLES))
+    n_test = max(1, round(n_samples * PAPER_SPLIT[2] / PAPER_SAMPLES))
+    n_train = n_samples - n_dev - n_test
+    if n_train < 1:
+        raise LearningError(f'{n_samples} samples are too few to split; give at least 3')
+    return n_train, n_dev, n_test
+
+
+__all__ = [
+    'PAPER_SAMPLES',
+    'PAPER_SPLIT',
+    'History',
+    'TrainConfig',
+    'decode_target',
+    'encode_target',
+    'export_onnx',
+    'fit_pipeline',
+    'get_feature_spec',
+    'make_pipeline',
+    'model_card',
+    'n_parameters',
+    'onnx_agreement',
+    'regression_metrics',
+    'scaled_split',
+    'selection_metrics',
+    'split_indices',
+    'write_model',
+]
