@@ -1,0 +1,33 @@
+"""Angle helpers.
+
+Angles are in radians. The canonical interval is [-pi, pi): ``wrap_angle(pi)`` is
+``-pi``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(a: ArrayLike) -> float | NDArray[np.float64]:
+    """Wrap ``a`` [rad] into [-pi, pi), element-wise.
+
+    A Python or numpy scalar gives a ``float``; anything else gives a float64 array
+    of the same shape. Non-finite values stay non-finite.
+    """
+    if isinstance(a, (float, int, np.floating, np.integer)):
+        w = math.fmod(float(a) + math.pi, TWO_PI) if math.isfinite(a) else float('nan')
+        if w < 0.0:
+            w += TWO_PI
+        w -= math.pi
+        # fmod is exact, but a + pi and w + 2 pi round; keep the half-open interval
+        return -math.pi if w >= math.pi else w
+    arr = np.asarray(a, dtype=np.float64)
+    w = np.mod(arr + math.pi, TWO_PI) - math.pi
+    # np.mod can round up to exactly 2 pi for a tiny negative argument
+    return np.where(w >= math.pi, w - TWO_PI, w)
