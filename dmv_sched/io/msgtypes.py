@@ -32,10 +32,12 @@ RELATIVE_MEASUREMENT_ARRAY = f'{INTERFACE_PACKAGE}/msg/RelativeMeasurementArray'
 _SENTINEL = 'RelativeMeasurementArray.msg'
 
 
+#: Where the definitions are in a source checkout of the project.
+_SOURCE_MSG_DIR = Path(__file__).resolve().parents[2] / 'msg_defs' / 'msg'
+
+
 def _candidates() -> list[tuple[str, Path]]:
-    found: list[tuple[str, Path]] = []
-    source = Path(__file__).resolve().parents[2] / 'msg_defs' / 'msg'
-    found.append(('the source checkout', source))
+    found: list[tuple[str, Path]] = [('the source checkout', _SOURCE_MSG_DIR)]
     for prefix in filter(None, os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
         found.append(('AMENT_PREFIX_PATH', Path(prefix) / 'share' / INTERFACE_PACKAGE / 'msg'))
     return found
@@ -94,6 +96,12 @@ def _typestore_for(msg_dir: str) -> Typestore:
             msg = f'interface definition {str(path)!r} does not parse: {err}'
             raise BagError(msg) from err
     store.register(types)
+    for name in types:
+        try:
+            store.generate_msgdef(name, ros_version=2)
+        except Exception as err:  # a field type that neither Jazzy nor the package defines
+            msg = f'interface definition of {name!r} in {msg_dir!r} does not resolve: {err!r}'
+            raise BagError(msg) from err
     return store
 
 

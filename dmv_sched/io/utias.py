@@ -309,11 +309,9 @@ class RobotData:
         rel = (t - t0).astype(np.float64) * 1e-9
         grid = (self.gt_t_ns - t0).astype(np.float64) * 1e-9
         outside = (t < t0) | (t > self.gt_t_ns[-1])
-        x = np.interp(rel, grid, self.gt_x)
-        y = np.interp(rel, grid, self.gt_y)
-        yaw = wrap_angle(np.interp(rel, grid, self._gt_yaw_unwrapped))
-        for arr in (x, y, yaw):
-            arr[outside] = np.nan
+        x = np.where(outside, np.nan, np.interp(rel, grid, self.gt_x))
+        y = np.where(outside, np.nan, np.interp(rel, grid, self.gt_y))
+        yaw = np.where(outside, np.nan, wrap_angle(np.interp(rel, grid, self._gt_yaw_unwrapped)))
         return x, y, yaw
 
 
