@@ -661,16 +661,19 @@ def iter_raw(
 ) -> Iterator[RawMessage]:
     """Serialized messages of a bag in time order (for the bag player).
 
+    The bag is opened and checked at the call, so a bad bag fails before anything is
+    played; the returned iterator closes the bag when exhausted (or closed).
+
     Args:
         path: the bag directory (or a single ``.mcap``/``.db3`` file).
         topics: only these topics; None for all.
         start_ns: only records at or after this time [ns since epoch].
         stop_ns: only records before this time [ns since epoch].
-        check_types: first check that every message type of the bag is known.
+        check_types: check that every message type of the selected topics is known.
 
     Raises:
         BagError: the bag cannot be opened, a requested topic is absent, or (check_types) a
-            message type is unknown.
+            message type is unknown; later, while iterating, if the storage is corrupt.
 
     """
     path = Path(path)
@@ -686,12 +689,21 @@ def iter_raw(
             conns = [c for c in conns if c.topic in set(topics)]
         if check_types:
             _check_types(path, conns, typestore())
+    except BaseException:
+        reader.close()  # type: ignore[attr-defined]
+        raise
+    return _iterate(path, reader, conns, start_ns, stop_ns)
+
+
+def _iterate(
+    path: Path, reader: object, conns: list, start_ns: int | None, stop_ns: int | None
+) -> Iterator[RawMessage]:
+    try:
         if not conns:
             return
-        for conn, t_ns, raw in reader.messages(conns, start=start_ns, stop=stop_ns):  # type: ignore[attr-defined]
+        messages = reader.messages(conns, start=start_ns, stop=stop_ns)  # type: ignore[attr-defined]
+        for conn, t_ns, raw in messages:
             yield RawMessage(conn.topic, conn.msgtype, int(t_ns), bytes(raw))
-    except BagError:
-        raise
     except Exception as err:  # rosbags ReaderError, corrupted storage
         msg = f'reading bag {str(path)!r}: {err}'
         raise BagError(msg) from err

@@ -166,7 +166,9 @@ def test_bag_with_unknown_type(tmp_path):
     with pytest.raises(BagError, match=pattern):
         read_bag(bag)
     with pytest.raises(BagError, match=pattern):
-        list(iter_raw(bag))
+        iter_raw(bag)  # checked at the call, before anything is played
+    with pytest.raises(BagError, match="has no topic '/nope'"):
+        iter_raw(bag, topics=['/nope'])
     assert len(list(iter_raw(bag, check_types=False))) == 1
     assert bag_info(bag).topics['/robot1/odom_input'].msgtype == 'foo_msgs/msg/Bar'
 

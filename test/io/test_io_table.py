@@ -29,7 +29,7 @@ def test_bad_stamps_are_rejected(token):
         parse_stamps([token, '1.0'])
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, database=None)
 @given(
     st.lists(
         st.tuples(st.integers(0, 9_000_000_000), st.integers(0, 10**9 - 1), st.integers(0, 9)),
@@ -48,7 +48,7 @@ def test_vectorized_stamps_equal_scalar_route(items):
     assert [parse_stamp(t) for t in tokens] == expected
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, database=None)
 @given(
     st.lists(
         st.tuples(
