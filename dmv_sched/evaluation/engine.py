@@ -1,0 +1,458 @@
+"""The offline team engine: every robot of a dataset through the core, without middleware.
+
+It runs the same :class:`~dmv_sched.core.agent.AgentCore` and schedulers as the
+ROS ``agent`` nodes, with the same information flow as the distributed
+protocol:
+
+1. events of all robots are processed in time order (odometry before
+   measurements at equal stamps, robots by id), deterministically;
+2. after each event a robot may broadcast metadata (``take_metadata``); a robot
+   sees a teammate only through the latest metadata broadcast so far;
+3. at a measurement step the scheduler chooses from metadata, and only the
+   beliefs it asks for are "transferred" (``belief_at`` of the teammate, in the
+   protocol's full or compact form), exactly as GetBelief would answer.
+
+Per decision it accounts for communication (numbers and CDR bytes of the
+metadata read and the beliefs transferred) and the scheduler's CPU time. With
+``oracle`` on it also evaluates, for the same decision and without counting it
+as communication, the true merits of every candidate, the SG choice and the
+exhaustive optimum, for the agreement and trace-ratio metrics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dmv_sched.core.agent import (
+    COMPACT,
+    FULL,
+    AgentConfig,
+    AgentCore,
+    Landmark,
+    Metadata,
+    RelativeMeasurement,
+    StepReport,
+)
+from dmv_sched.core.belief import Belief
+from dmv_sched.core.dmv import dmv_merit_batch, dmv_update
+from dmv_sched.core.gating import Gate
+from dmv_sched.core.measurement import MeasurementNoise
+from dmv_sched.core.motion import MotionNoise
+from dmv_sched.core.scheduling import (
+    SCHEDULER_NAMES,
+    Scheduler,
+    SequentialGreedy,
+    optimal_sequence,
+)
+from dmv_sched.evaluation import comm
+from dmv_sched.evaluation.errors import EvaluationError
+from dmv_sched.evaluation.metrics import TrackRecorder, team_metrics
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """One team run.
+
+    Attributes:
+        scheduler: scheduler name (:data:`SCHEDULER_NAMES`).
+        q: measurement budget per step.
+        seed: seed of the random scheduler (robot i uses seed * 1000 + i).
+        landmarks_for: robots that fuse landmark measurements (absolute aiding).
+        metadata_variant: 'trace' or 'position_cov' (what teammates broadcast).
+        belief_form: 'full' or 'compact' belief responses.
+        motion_noise, meas_noise, gate: the filter's models.
+        initial_covariance: prior covariance diagonal [m^2, m^2, rad^2] around ground truth.
+        metadata_period_ns: least time between metadata broadcasts (0: every event).
+        metadata_max_age_ns: older teammate metadata makes the teammate no candidate.
+        history_ns: belief history each agent keeps.
+        record_period_ns: grid of the accuracy metrics [ns].
+        oracle: compute reference merits (SG, optimal) per decision.
+        model_path: ONNX surrogate for 'dnn' (None: the shipped default).
+    """
+
+    scheduler: str = 'dnn'
+    q: int = 2
+    seed: int = 0
+    landmarks_for: tuple[int, ...] = ()
+    metadata_variant: str = 'trace'
+    belief_form: str = FULL
+    motion_noise: MotionNoise = field(default_factory=MotionNoise)
+    meas_noise: MeasurementNoise = field(default_factory=MeasurementNoise)
+    gate: Gate | None = field(default_factory=Gate)
+    initial_covariance: tuple[float, float, float] = (0.01, 0.01, 0.01)
+    metadata_period_ns: int = 0
+    metadata_max_age_ns: int = 1_000_000_000
+    history_ns: int = 5_000_000_000
+    record_period_ns: int = 100_000_000
+    oracle: bool = True
+    model_path: str | None = None
+
+    def __post_init__(self) -> None:
+        """Validate names and numbers, naming the bad value."""
+        if self.scheduler not in SCHEDULER_NAMES:
+            raise EvaluationError(
+                f'unknown scheduler {self.scheduler!r}; choose from {", ".join(SCHEDULER_NAMES)}'
+            )
+        if self.q < 1:
+            raise EvaluationError(f'q must be >= 1 (measurements per step); got {self.q}')
+        if self.metadata_variant not in ('trace', 'position_cov'):
+            raise EvaluationError(
+                f"metadata_variant must be 'trace' or 'position_cov'; got {self.metadata_variant!r}"
+            )
+        if self.belief_form not in (FULL, COMPACT):
+            raise EvaluationError(
+                f"belief_form must be 'full' or 'compact'; got {self.belief_form!r}"
+            )
+
+
+@dataclass
+class Decision:
+    """One measurement step with at least one teammate candidate (per-decision figures)."""
+
+    robot: int
+    stamp_ns: int
+    m: int
+    chosen: list[int]
+    requested: int
+    failed: int
+    payload_floats: int
+    payload_bytes: int
+    sched_cpu_ns: int
+    prior_trace: float
+    achieved_trace: float
+    merits: list[float] | None
+    true_merits: list[float] | None = None
+    optimal_trace: float | None = None
+    optimal_set: list[int] | None = None
+    sg_set: list[int] | None = None
+
+
+@dataclass
+class RunResult:
+    """A team run: metrics, decisions, counters."""
+
+    config: EngineConfig
+    metrics: dict
+    decisions: list[Decision]
+    counters: dict[str, int]
+    steps: int
+    wall_s: float
+
+    def summary(self) -> dict:
+        """The JSON figures of this run (see :func:`summarize_decisions`)."""
+        out = {k: v for k, v in self.metrics.items() if k not in ('series', 'per_robot')}
+        out['per_robot'] = self.metrics.get('per_robot', {})
+        out.update(summarize_decisions(self.decisions))
+        out['measurement_steps'] = self.steps
+        out['counters'] = dict(sorted(self.counters.items()))
+        out['wall_s'] = round(self.wall_s, 3)
+        return out
+
+
+def to_belief_form(b: Belief, form: str) -> Belief:
+    """What a GetBelief answer of ``form`` lets the receiver rebuild.
+
+    Compact answers carry only (x, y) and the 2x2 position block; the receiver puts a
+    placeholder heading (0 rad, variance 1 rad^2, uncorrelated). A range-bearing DMV
+    update of a teammate reads only its position and position block (H_j's heading
+    column is zero), so every estimate is unchanged.
+    """
+    if form == FULL:
+        return b
+    x = np.array([b.x[0], b.x[1], 0.0])
+    P = np.zeros((3, 3))
+    P[:2, :2] = b.P[:2, :2]
+    P[2, 2] = 1.0
+    return Belief.unchecked(x, P, b.stamp_ns)
+
+
+def _events(dataset, t_start: int) -> tuple[np.ndarray, list]:
+    """Time-ordered events (t, kind 0=odometry 1=measurement, robot, index or slice)."""
+    t_all, kind_all, rob_all, idx_all = [], [], [], []
+    groups: list = []
+    for rid in dataset.robot_ids:
+        r = dataset.robots[rid]
+        keep = np.nonzero(r.odom_t_ns >= t_start)[0]
+        t_all.append(r.odom_t_ns[keep])
+        kind_all.append(np.zeros(len(keep), dtype=np.int8))
+        rob_all.append(np.full(len(keep), rid))
+        idx_all.append(keep)
+        mt = r.meas_t_ns
+        if len(mt):
+            starts = np.concatenate([[0], np.nonzero(np.diff(mt))[0] + 1])
+            ends = np.concatenate([starts[1:], [len(mt)]])
+            sel = mt[starts] >= t_start
+            starts, ends = starts[sel], ends[sel]
+            base = len(groups)
+            groups.extend(zip(starts.tolist(), ends.tolist(), strict=True))
+            t_all.append(mt[starts])
+            kind_all.append(np.ones(len(starts), dtype=np.int8))
+            rob_all.append(np.full(len(starts), rid))
+            idx_all.append(np.arange(base, base + len(starts)))
+    t = np.concatenate(t_all)
+    kind = np.concatenate(kind_all)
+    rob = np.concatenate(rob_all)
+    idx = np.concatenate(idx_all)
+    order = np.lexsort((rob, kind, t))
+    return np.stack([t[order], kind[order], rob[order], idx[order]], axis=1), groups
+
+
+def start_time(dataset) -> int:
+    """The engine's start: when every robot has odometry and ground truth."""
+    starts = []
+    for rid in dataset.robot_ids:
+        r = dataset.robots[rid]
+        if len(r.odom_t_ns) == 0:
+            raise EvaluationError(f'robot {rid} of {dataset.name!r} has no odometry')
+        if len(r.gt_t_ns) == 0:
+            raise EvaluationError(
+                f'robot {rid} of {dataset.name!r} has no ground truth; evaluation needs it '
+                '(to initialize the robots and to score them)'
+            )
+        starts.append(max(int(r.odom_t_ns[0]), int(r.gt_t_ns[0])))
+    return max(starts)
+
+
+def run_team(
+    dataset,
+    config: EngineConfig,
+    *,
+    scheduler_factory: Callable[[int], Scheduler] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
+    """Run every robot of ``dataset`` with ``config``; returns metrics and decisions.
+
+    ``scheduler_factory(robot_id)`` builds each robot's scheduler (default: the
+    shared factory :func:`dmv_sched.schedulers.build_scheduler`).
+    """
+    from dmv_sched.schedulers import build_scheduler
+
+    wall0 = time.perf_counter()
+    robots = dataset.robot_ids
+    team = tuple(robots)
+    t_start = start_time(dataset)
+    landmarks = {
+        lid: Landmark(np.array([lm.x, lm.y]), np.diag([lm.sigma_x**2, lm.sigma_y**2]))
+        for lid, lm in dataset.landmarks.items()
+    }
+    for rid in config.landmarks_for:
+        if rid not in robots:
+            raise EvaluationError(f'--landmarks-for names robot {rid}; robots are {robots}')
+    agents: dict[int, AgentCore] = {}
+    schedulers: dict[int, Scheduler] = {}
+    recorders: dict[int, TrackRecorder] = {}
+    for rid in robots:
+        gx, gy, gyaw = dataset.ground_truth_at(rid, np.array([t_start]))
+        prior = Belief(
+            np.array([gx[0], gy[0], gyaw[0]]), np.diag(config.initial_covariance), int(t_start)
+        )
+        cfg = AgentConfig(
+            robot_id=rid,
+            team=team,
+            q=config.q,
+            motion_noise=config.motion_noise,
+            meas_noise=config.meas_noise,
+            gate=config.gate,
+            use_landmarks=rid in config.landmarks_for,
+            landmarks=landmarks,
+            history_ns=config.history_ns,
+            metadata_max_age_ns=config.metadata_max_age_ns,
+            metadata_period_ns=config.metadata_period_ns,
+        )
+        agents[rid] = AgentCore(cfg, prior)
+        if scheduler_factory is not None:
+            schedulers[rid] = scheduler_factory(rid)
+        else:
+            schedulers[rid] = build_scheduler(
+                config.scheduler,
+                seed=config.seed * 1000 + rid,
+                model_path=config.model_path,
+                metadata=config.metadata_variant,
+            )
+        recorders[rid] = TrackRecorder(t_start, config.record_period_ns)
+        recorders[rid].add(prior.stamp_ns, prior.x, prior.P)
+
+    board: dict[int, Metadata] = {rid: agents[rid].take_metadata() for rid in robots}
+    events, groups = _events(dataset, t_start)
+    R = config.meas_noise.R
+    decisions: list[Decision] = []
+    steps = 0
+    n = len(events)
+    for k in range(n):
+        t, kind, rid, idx = (int(v) for v in events[k])
+        agent = agents[rid]
+        r = dataset.robots[rid]
+        if kind == 0:
+            agent.on_odometry(t, float(r.odom_v[idx]), float(r.odom_w[idx]))
+        else:
+            lo, hi = groups[idx]
+            meas = [
+                RelativeMeasurement(
+                    int(r.meas_subject[a]), np.array([r.meas_range[a], r.meas_bearing[a]]), R
+                )
+                for a in range(lo, hi)
+            ]
+            seen = {j: md for j, md in board.items() if j != rid}
+            step = agent.begin_step(t, meas, seen, schedulers[rid])
+            transfers = 0
+            while not step.done:
+                for j in step.take_requests():
+                    b = agents[j].belief_at(step.stamp_ns)
+                    if b is None:
+                        step.provide(j, None, 'too_old')
+                        continue
+                    transfers += 1
+                    step.provide(
+                        j,
+                        to_belief_form(b, config.belief_form),
+                        floats=comm.BELIEF_FLOATS[config.belief_form],
+                    )
+            report = step.finish()
+            steps += 1
+            if report.candidates:
+                decisions.append(
+                    _decision(
+                        rid,
+                        report,
+                        transfers,
+                        schedulers[rid],
+                        config,
+                        agents if config.oracle else None,
+                    )
+                )
+        md = agent.take_metadata()
+        if md is not None:
+            board[rid] = md
+        b = agent.belief
+        recorders[rid].add(b.stamp_ns, b.x, b.P)
+        if progress is not None and (k % 20000 == 0 or k == n - 1):
+            progress(k + 1, n)
+    t_end = int(events[-1, 0]) if n else t_start
+    tracks = {rid: rec.finish(t_end) for rid, rec in recorders.items()}
+    metrics = team_metrics(tracks, dataset.ground_truth_at)
+    counters: dict[str, int] = {}
+    for a in agents.values():
+        for key, v in a.counters.items():
+            counters[key] = counters.get(key, 0) + int(v)
+    return RunResult(config, metrics, decisions, counters, steps, time.perf_counter() - wall0)
+
+
+def _decision(rid, report: StepReport, transfers: int, scheduler: Scheduler, config, agents):
+    floats, nbytes = comm.payload(
+        scheduler.metadata, len(report.candidates), config.belief_form, transfers
+    )
+    d = Decision(
+        robot=rid,
+        stamp_ns=report.stamp_ns,
+        m=len(report.candidates),
+        chosen=list(report.chosen),
+        requested=len(report.requested),
+        failed=len(report.failed),
+        payload_floats=floats,
+        payload_bytes=nbytes,
+        sched_cpu_ns=report.sched_ns,
+        prior_trace=report.pre_update.trace,
+        achieved_trace=report.traces[-1] if report.chosen else report.pre_update.trace,
+        merits=report.merits,
+    )
+    if agents is None:
+        return d
+    own = report.pre_update
+    cands = report.candidate_objs
+    beliefs = {c.target_id: agents[c.target_id].belief_at(report.stamp_ns) for c in cands}
+    if any(b is None for b in beliefs.values()):
+        return d
+    X = np.array([beliefs[c.target_id].x for c in cands])
+    P = np.array([beliefs[c.target_id].P for c in cands])
+    Z = np.array([c.z for c in cands])
+    Rs = np.array([c.R for c in cands])
+    true, _ = dmv_merit_batch(own.x, own.P, X, P, Z, Rs, check=False)
+    d.true_merits = [float(v) for v in true]
+    q = min(config.q, len(cands))
+    seq, tr = optimal_sequence(own, cands, beliefs, q)
+    d.optimal_trace = tr
+    d.optimal_set = sorted(cands[k].target_id for k in seq)
+    # SG's greedy choice with true merits (re-evaluated after each update)
+    sg = SequentialGreedy()
+    remaining = list(cands)
+    chosen = []
+    for _ in range(q):
+        order, _m = sg.rank(_apply_seq(own, chosen, beliefs), remaining, beliefs, q)
+        chosen.append(remaining.pop(order[0]))
+    d.sg_set = sorted(c.target_id for c in chosen)
+    return d
+
+
+def _apply_seq(own: Belief, seq, beliefs) -> Belief:
+    x, P = own.x, own.P
+    for c in seq:
+        b = beliefs[c.target_id]
+        res = dmv_update(x, P, b.x, b.P, c.z, c.R, check=False)
+        x, P = res.x, res.P
+    return Belief.unchecked(x, P, own.stamp_ns)
+
+
+def summarize_decisions(decisions: list[Decision]) -> dict:
+    """Per-run decision figures (JSON keys of ``dmv-sched evaluate``)."""
+    out: dict[str, object] = {'decisions': len(decisions)}
+    if not decisions:
+        out.update(
+            {
+                'payload_floats_per_step': 0.0,
+                'bytes_per_step': 0.0,
+                'sched_cpu_us_per_decision': 0.0,
+                'trace_ratio_to_optimal': None,
+            }
+        )
+        return out
+    out['candidates_per_decision'] = float(np.mean([d.m for d in decisions]))
+    out['payload_floats_per_step'] = float(np.mean([d.payload_floats for d in decisions]))
+    out['bytes_per_step'] = float(np.mean([d.payload_bytes for d in decisions]))
+    out['belief_requests_per_step'] = float(np.mean([d.requested for d in decisions]))
+    out['failed_requests'] = int(sum(d.failed for d in decisions))
+    out['sched_cpu_us_per_decision'] = float(np.mean([d.sched_cpu_ns for d in decisions]) / 1e3)
+    ref = [d for d in decisions if d.optimal_trace is not None and d.optimal_trace > 0]
+    if ref:
+        ratio = np.array([d.achieved_trace / d.optimal_trace for d in ref])
+        out['trace_ratio_to_optimal'] = float(np.mean(ratio))
+        chosen = [sorted(d.chosen) for d in ref]
+        out['agree_optimal'] = float(
+            np.mean([c == d.optimal_set for c, d in zip(chosen, ref, strict=True)])
+        )
+        out['agree_sg'] = float(np.mean([c == d.sg_set for c, d in zip(chosen, ref, strict=True)]))
+        clear = [k for k, d in enumerate(ref) if _gap(d.true_merits) > 0.02]
+        out['clear_decisions'] = len(clear)
+        if clear:
+            out['agree_optimal_clear'] = float(
+                np.mean([chosen[k] == ref[k].optimal_set for k in clear])
+            )
+            out['agree_sg_clear'] = float(np.mean([chosen[k] == ref[k].sg_set for k in clear]))
+            out['trace_ratio_to_optimal_clear'] = float(np.mean(ratio[clear]))
+    else:
+        out['trace_ratio_to_optimal'] = None
+    pred = [(d.merits, d.true_merits) for d in decisions if d.merits and d.true_merits]
+    if pred:
+        p = np.concatenate([np.asarray(a) for a, _ in pred])
+        y = np.concatenate([np.asarray(b) for _, b in pred])
+        out['merit_r2'] = _r2(y, p)
+    return out
+
+
+def _gap(merits: list[float] | None) -> float:
+    """Relative gap between the best and second-best single-update trace."""
+    if not merits or len(merits) < 2:
+        return math.inf
+    a, b = sorted(merits)[:2]
+    return (b - a) / a if a > 0 else math.inf
+
+
+def _r2(y: np.ndarray, p: np.ndarray) -> float | None:
+    ss = float(np.sum((y - y.mean()) ** 2))
+    if ss == 0.0:
+        return None
+    return 1.0 - float(np.sum((y - p) ** 2)) / ss
