@@ -25,12 +25,20 @@ COV_UNITS = {
 
 
 def _fmt(value: object) -> str:
-    """Short repr of an argument for an error message."""
+    """Short one-line rendering of an argument for an error message ('%.6g' entries)."""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         return repr(value)
-    return np.array2string(arr, precision=6, separator=', ', threshold=20)
+    if arr.size > 27:
+        return np.array2string(arr, precision=4, separator=', ', threshold=9).replace('\n', '')
+
+    def render(a: NDArray[np.float64]) -> str:
+        if a.ndim == 0:
+            return f'{float(a):.6g}'
+        return '[' + ', '.join(render(b) for b in a) + ']'
+
+    return render(arr)
 
 
 def as_array(name: str, value: ArrayLike) -> NDArray[np.float64]:

@@ -15,13 +15,18 @@ TWO_PI = 2.0 * math.pi
 
 
 def wrap_angle(a: ArrayLike) -> float | NDArray[np.float64]:
-    """Wrap ``a`` [rad] into [-pi, pi), element-wise.
+    """Wrap ``a`` [rad] into [-pi, pi), element-wise; values already there come back exactly.
 
     A Python or numpy scalar gives a ``float``; anything else gives a float64 array
     of the same shape. Non-finite values stay non-finite.
     """
     if isinstance(a, (float, int, np.floating, np.integer)):
-        w = math.fmod(float(a) + math.pi, TWO_PI) if math.isfinite(a) else float('nan')
+        a = float(a)
+        if -math.pi <= a < math.pi:
+            return a  # already canonical: returned exactly
+        if not math.isfinite(a):
+            return float('nan')
+        w = math.fmod(a + math.pi, TWO_PI)
         if w < 0.0:
             w += TWO_PI
         w -= math.pi
@@ -30,4 +35,6 @@ def wrap_angle(a: ArrayLike) -> float | NDArray[np.float64]:
     arr = np.asarray(a, dtype=np.float64)
     w = np.mod(arr + math.pi, TWO_PI) - math.pi
     # np.mod can round up to exactly 2 pi for a tiny negative argument
-    return np.where(w >= math.pi, w - TWO_PI, w)
+    w = np.where(w >= math.pi, w - TWO_PI, w)
+    # values already in [-pi, pi) are returned exactly
+    return np.where((arr >= -math.pi) & (arr < math.pi), arr, w)

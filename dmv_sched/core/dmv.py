@@ -60,7 +60,7 @@ _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DmvResult:
     """Outcome of one DMV update of robot i.
 
@@ -88,6 +88,20 @@ class DmvResult:
     def belief(self, stamp_ns: int = 0) -> Belief:
         """The result as a :class:`Belief` stamped ``stamp_ns`` (no copies)."""
         return Belief.unchecked(self.x, self.P, stamp_ns)
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every field is equal (arrays element-wise; NaN omega equals NaN)."""
+        if not isinstance(other, DmvResult):
+            return NotImplemented
+        return (
+            np.array_equal(self.x, other.x)
+            and np.array_equal(self.P, other.P)
+            and (self.omega == other.omega or (math.isnan(self.omega) and math.isnan(other.omega)))
+            and self.n_evals == other.n_evals
+            and np.array_equal(self.innovation, other.innovation)
+            and self.nis == other.nis
+            and self.accepted == other.accepted
+        )
 
     @property
     def trace(self) -> float:
