@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RelativeMeasurement.msg"
   "msg/RelativeMeasurementArray.msg"
   "msg/Belief.msg"
+  "msg/ScheduleDecision.msg"
   "srv/GetBelief.srv"
   DEPENDENCIES builtin_interfaces std_msgs
 )
