@@ -259,6 +259,11 @@ class AgentCore:
             )
         self._start_at(t_ns)
         if t_ns < self._belief.stamp_ns:
+            if self._belief.stamp_ns - t_ns <= self.config.late_tolerance_ns:
+                # a readout that arrived after a later measurement step: hold it from now
+                self._u = (float(v), float(w))
+                self.counters['late_odometry'] += 1
+                return self._belief
             raise CoreError(
                 f'robot {self.config.robot_id}: odometry at {t_ns} ns is earlier than the '
                 f'belief at {self._belief.stamp_ns} ns (time went backwards)'
