@@ -53,6 +53,19 @@ from dmv_sched.evaluation import comm
 from dmv_sched.evaluation.errors import EvaluationError
 from dmv_sched.evaluation.metrics import TrackRecorder, team_metrics
 
+#: R of the real UTIAS landmark measurements: range 0.5 m, bearing 0.03 rad.
+#:
+#: Evidence (Dataset 6, all 15,383 landmark sightings against ground truth): the range
+#: error grows with range (sd 0.08 m at 1-2 m, 0.21 m at 4-5 m, 0.26 m at 6-7 m) and is
+#: almost constant between consecutive sightings of one landmark (lag-1 correlation 0.96
+#: within 1 s), while a landmark-aided robot sees 2-5 landmarks per second. With the
+#: paper's white 0.147 m the filter fuses the same bias again and again and becomes
+#: overconfident (robot 2, landmarks only: NEES 24, error 0.4 m at trace(P) 0.01). The
+#: bearing error is small (robust sd 0.008 rad), 0.1 rad is needlessly loose. With
+#: (0.5 m, 0.03 rad) the landmark-aided robots' NEES is 2-3 and their RMSE halves
+#: (bench/RESULTS_evaluation.md). Inter-robot measurements keep ``meas_noise``.
+LANDMARK_NOISE = MeasurementNoise(sigma_range=0.5, sigma_bearing=0.03)
+
 
 @dataclass(frozen=True)
 class EngineConfig:
@@ -65,7 +78,10 @@ class EngineConfig:
         landmarks_for: robots that fuse landmark measurements (absolute aiding).
         metadata_variant: 'trace' or 'position_cov' (what teammates broadcast).
         belief_form: 'full' or 'compact' belief responses.
-        motion_noise, meas_noise, gate: the filter's models.
+        motion_noise, meas_noise, gate: the filter's models (meas_noise: R of the
+            inter-robot measurements).
+        landmark_noise: R of the landmark measurements (default :data:`LANDMARK_NOISE`;
+            None: ``meas_noise``, the paper's figures).
         initial_covariance: prior covariance diagonal [m^2, m^2, rad^2] around ground truth.
         metadata_period_ns: least time between metadata broadcasts (0: every event).
         metadata_max_age_ns: older teammate metadata makes the teammate no candidate.
@@ -83,6 +99,7 @@ class EngineConfig:
     belief_form: str = FULL
     motion_noise: MotionNoise = field(default_factory=MotionNoise)
     meas_noise: MeasurementNoise = field(default_factory=MeasurementNoise)
+    landmark_noise: MeasurementNoise | None = LANDMARK_NOISE
     gate: Gate | None = field(default_factory=Gate)
     initial_covariance: tuple[float, float, float] = (0.01, 0.01, 0.01)
     metadata_period_ns: int = 0
@@ -130,6 +147,7 @@ class Decision:
     optimal_trace: float | None = None
     optimal_set: list[int] | None = None
     sg_set: list[int] | None = None
+    gated: int = 0
 
 
 @dataclass
@@ -280,6 +298,8 @@ def run_team(
     board: dict[int, Metadata] = {rid: agents[rid].take_metadata() for rid in robots}
     events, groups = _events(dataset, t_start)
     R = config.meas_noise.R
+    R_lm = (config.landmark_noise or config.meas_noise).R
+    lm_ids = set(landmarks)
     decisions: list[Decision] = []
     steps = 0
     n = len(events)
@@ -293,7 +313,9 @@ def run_team(
             lo, hi = groups[idx]
             meas = [
                 RelativeMeasurement(
-                    int(r.meas_subject[a]), np.array([r.meas_range[a], r.meas_bearing[a]]), R
+                    int(r.meas_subject[a]),
+                    np.array([r.meas_range[a], r.meas_bearing[a]]),
+                    R_lm if int(r.meas_subject[a]) in lm_ids else R,
                 )
                 for a in range(lo, hi)
             ]
@@ -359,6 +381,7 @@ def _decision(rid, report: StepReport, transfers: int, scheduler: Scheduler, con
         prior_trace=report.pre_update.trace,
         achieved_trace=report.traces[-1] if report.chosen else report.pre_update.trace,
         merits=report.merits,
+        gated=len(report.gated),
     )
     if agents is None:
         return d
@@ -416,6 +439,7 @@ def summarize_decisions(decisions: list[Decision]) -> dict:
     out['belief_requests_per_step'] = float(np.mean([d.requested for d in decisions]))
     out['failed_requests'] = int(sum(d.failed for d in decisions))
     out['sched_cpu_us_per_decision'] = float(np.mean([d.sched_cpu_ns for d in decisions]) / 1e3)
+    out['gated_decisions'] = int(sum(1 for d in decisions if d.gated))
     ref = [d for d in decisions if d.optimal_trace is not None and d.optimal_trace > 0]
     if ref:
         ratio = np.array([d.achieved_trace / d.optimal_trace for d in ref])
