@@ -152,7 +152,7 @@ class Decision:
 
 @dataclass
 class RunResult:
-    """A team run: metrics, decisions, counters."""
+    """A team run: metrics, decisions, counters; ``tracks`` {robot: Track} on the grid."""
 
     config: EngineConfig
     metrics: dict
@@ -160,6 +160,7 @@ class RunResult:
     counters: dict[str, int]
     steps: int
     wall_s: float
+    tracks: dict | None = None
 
     def summary(self) -> dict:
         """The JSON figures of this run (see :func:`summarize_decisions`)."""
@@ -361,7 +362,9 @@ def run_team(
     for a in agents.values():
         for key, v in a.counters.items():
             counters[key] = counters.get(key, 0) + int(v)
-    return RunResult(config, metrics, decisions, counters, steps, time.perf_counter() - wall0)
+    return RunResult(
+        config, metrics, decisions, counters, steps, time.perf_counter() - wall0, tracks
+    )
 
 
 def _decision(rid, report: StepReport, transfers: int, scheduler: Scheduler, config, agents):

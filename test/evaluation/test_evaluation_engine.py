@@ -1,0 +1,147 @@
+"""The offline team engine: determinism, comm accounting, reference equivalences."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dmv_sched.core.belief import Belief
+from dmv_sched.core.motion import propagate_to
+from dmv_sched.evaluation import comm
+from dmv_sched.evaluation.engine import EngineConfig, run_team, start_time
+from dmv_sched.evaluation.errors import EvaluationError
+from dmv_sched.evaluation.metrics import TrackRecorder
+
+
+def _run(ds, **kw):
+    kw.setdefault('landmarks_for', (1, 2))
+    return run_team(ds, EngineConfig(**kw))
+
+
+def _same_tracks(a, b, tol=0.0):
+    assert a.tracks.keys() == b.tracks.keys()
+    for rid in a.tracks:
+        ta, tb = a.tracks[rid], b.tracks[rid]
+        np.testing.assert_array_equal(ta.grid_ns, tb.grid_ns)
+        np.testing.assert_allclose(ta.x, tb.x, rtol=0, atol=tol)
+        np.testing.assert_allclose(ta.P, tb.P, rtol=0, atol=tol)
+
+
+def test_same_config_twice_gives_identical_results(short_synth):
+    a = _run(short_synth, scheduler='random', seed=7)
+    b = _run(short_synth, scheduler='random', seed=7)
+    _same_tracks(a, b)
+    assert [d.chosen for d in a.decisions] == [d.chosen for d in b.decisions]
+    sa, sb = a.summary(), b.summary()
+    for k in ('rmse_position_m', 'nees_mean', 'payload_floats_per_step', 'agree_sg', 'counters'):
+        assert sa[k] == sb[k]
+    c = _run(short_synth, scheduler='random', seed=8)
+    assert [d.chosen for d in a.decisions] != [d.chosen for d in c.decisions]
+
+
+def test_sg_with_four_full_beliefs_exchanges_48_floats_per_step(short_synth):
+    res = _run(short_synth, scheduler='sg', oracle=False)
+    assert res.decisions and all(d.m == 4 for d in res.decisions)
+    s = res.summary()
+    assert s['payload_floats_per_step'] == 48.0  # 4 x (3 state + 9 covariance)
+    per_belief = comm.belief_request_bytes() + comm.belief_response_bytes('full')
+    assert s['bytes_per_step'] == 4 * per_belief
+    assert s['belief_requests_per_step'] == 4.0
+
+
+def test_metadata_scheduler_reads_one_float_per_candidate(short_synth):
+    res = _run(short_synth, scheduler='metadata', oracle=False)
+    md_bytes = comm.metadata_bytes('trace')
+    per_belief = comm.belief_request_bytes() + comm.belief_response_bytes('full')
+    for d in res.decisions:
+        assert d.payload_floats == d.m * 1 + d.requested * 12
+        assert d.payload_bytes == d.m * md_bytes + d.requested * per_belief
+    # q = 2 of 4: two beliefs unless the gate rejected one
+    assert np.mean([d.requested for d in res.decisions]) == pytest.approx(2.0, abs=0.05)
+    assert res.summary()['payload_floats_per_step'] == pytest.approx(28.0, abs=0.6)
+
+
+def test_compact_and_full_beliefs_give_identical_estimates(short_synth):
+    full = _run(short_synth, scheduler='sg', belief_form='full', oracle=False)
+    compact = _run(short_synth, scheduler='sg', belief_form='compact', oracle=False)
+    _same_tracks(full, compact, tol=1e-12)
+    assert compact.summary()['payload_floats_per_step'] == 4 * 5  # 2 state + 3 covariance
+
+
+def test_all_ignores_q(short_synth):
+    a = _run(short_synth, scheduler='all', q=1, oracle=False)
+    b = _run(short_synth, scheduler='all', q=3, oracle=False)
+    _same_tracks(a, b)
+    for d in a.decisions:
+        assert len(d.chosen) + d.gated == d.m
+
+
+def test_none_is_pure_dead_reckoning(short_real):
+    robots = {
+        rid: dataclasses.replace(
+            r,
+            meas_t_ns=r.meas_t_ns[:0],
+            meas_subject=r.meas_subject[:0],
+            meas_range=r.meas_range[:0],
+            meas_bearing=r.meas_bearing[:0],
+        )
+        for rid, r in short_real.robots.items()
+    }
+    ds = dataclasses.replace(short_real, robots=robots)
+    cfg = EngineConfig(scheduler='none')
+    res = run_team(ds, cfg)
+    t0 = start_time(ds)
+    for rid in ds.robot_ids:
+        r = ds.robots[rid]
+        gx, gy, gyaw = ds.ground_truth_at(rid, np.array([t0]))
+        b = Belief(np.array([gx[0], gy[0], gyaw[0]]), np.diag(cfg.initial_covariance), t0)
+        rec = TrackRecorder(t0, cfg.record_period_ns)
+        rec.add(b.stamp_ns, b.x, b.P)
+        u = (0.0, 0.0)
+        for t, v, w in zip(r.odom_t_ns, r.odom_v, r.odom_w, strict=True):
+            if t < t0:
+                continue
+            b = propagate_to(b, u[0], u[1], int(t), cfg.motion_noise)  # zero-order hold
+            u = (float(v), float(w))
+            rec.add(b.stamp_ns, b.x, b.P)
+        end = max(int(ds.robots[k].odom_t_ns[-1]) for k in ds.robot_ids)
+        track = rec.finish(end)
+        np.testing.assert_array_equal(track.grid_ns, res.tracks[rid].grid_ns)
+        np.testing.assert_allclose(track.x, res.tracks[rid].x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(track.P, res.tracks[rid].P, rtol=0, atol=1e-12)
+
+
+def test_optimal_agrees_with_its_oracle_and_bounds_sg(short_synth):
+    res = _run(short_synth, scheduler='optimal')
+    s = res.summary()
+    ungated = [d for d in res.decisions if not d.gated and d.optimal_set is not None]
+    assert ungated
+    # every disagreement of 'optimal' with the (ungated) exhaustive oracle is a gated step
+    assert all(sorted(d.chosen) == d.optimal_set for d in ungated)
+    assert all(d.achieved_trace == pytest.approx(d.optimal_trace, rel=1e-9) for d in ungated)
+    assert s['trace_ratio_to_optimal'] >= 1.0 - 1e-12
+    sg = _run(short_synth, scheduler='sg').summary()
+    assert sg['trace_ratio_to_optimal'] >= 1.0 - 1e-12
+    assert sg['agree_sg'] > 0.95
+
+
+def test_engine_rejects_bad_config(short_real):
+    with pytest.raises(EvaluationError, match="unknown scheduler 'greedy'"):
+        EngineConfig(scheduler='greedy')
+    with pytest.raises(EvaluationError, match='q must be >= 1'):
+        EngineConfig(q=0)
+    with pytest.raises(EvaluationError, match='robot 9'):
+        run_team(short_real, EngineConfig(scheduler='none', landmarks_for=(9,)))
+
+
+def test_dataset_without_ground_truth_is_refused(short_real):
+    r1 = short_real.robots[1]
+    robots = dict(short_real.robots)
+    robots[1] = dataclasses.replace(
+        r1, gt_t_ns=r1.gt_t_ns[:0], gt_x=r1.gt_x[:0], gt_y=r1.gt_y[:0], gt_yaw=r1.gt_yaw[:0]
+    )
+    ds = dataclasses.replace(short_real, robots=robots)
+    with pytest.raises(EvaluationError, match='no ground truth; evaluation needs it'):
+        run_team(ds, EngineConfig(scheduler='none'))
