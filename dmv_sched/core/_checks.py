@@ -70,7 +70,7 @@ def vector(name: str, value: ArrayLike, sizes: tuple[int, ...], what: str) -> ND
         raise CoreError(
             f'{name} must have shape ({want},) ({what}); got shape {arr.shape}: {_fmt(arr)}'
         )
-    if not np.isfinite(arr).all():
+    if not all(map(math.isfinite, arr.tolist())):
         raise CoreError(f'{name} must be finite ({what}); got {_fmt(arr)}')
     return arr
 
@@ -107,13 +107,17 @@ def covariance(name: str, value: ArrayLike, dims: tuple[int, ...]) -> NDArray[np
             f'pass a covariance ({units})'
         )
     rows = arr.tolist()
-    flat = [v for row in rows for v in row]
-    if not all(math.isfinite(v) for v in flat):
+    if not all(map(math.isfinite, rows[0] + rows[1] + (rows[2] if n == 3 else []))):
         raise CoreError(
             f'{name} must be finite; got {_fmt(arr)}; pass a covariance ({COV_UNITS[n]})'
         )
-    scale = max(abs(v) for v in flat)
-    asym = max(abs(rows[i][k] - rows[k][i]) for i in range(n) for k in range(i))
+    if n == 2:
+        asym = abs(rows[0][1] - rows[1][0])
+    else:
+        asym = max(
+            abs(rows[0][1] - rows[1][0]), abs(rows[0][2] - rows[2][0]), abs(rows[1][2] - rows[2][1])
+        )
+    scale = np.abs(arr).max() if asym > 0.0 else 0.0
     if asym > SYM_RTOL * scale:
         raise CoreError(
             f'{name} must be symmetric; got max |P - P^T| = {asym:.3g} (relative '
@@ -135,40 +139,41 @@ def covariance(name: str, value: ArrayLike, dims: tuple[int, ...]) -> NDArray[np
 
 
 def covariance_batch(name: str, value: ArrayLike, m: int, n: int) -> NDArray[np.float64]:
-    """A stack of ``m`` symmetric positive definite ``n x n`` covariances, shape (m, n, n)."""
+    """A stack of ``m`` symmetric positive definite ``n x n`` covariances, shape (m, n, n).
+
+    Fast path for valid input (a handful of numpy calls); the per-matrix diagnosis
+    runs only when something is wrong. Positive definiteness by Sylvester's criterion
+    (leading principal minors > 0), which needs no division.
+    """
     arr = as_array(name, value)
     if arr.shape != (m, n, n):
         raise CoreError(
             f'{name} must have shape ({m}, {n}, {n}); got shape {arr.shape}; pass {m} '
             f'covariances ({COV_UNITS[n]})'
         )
-    if not np.isfinite(arr).all():
+    if not math.isfinite(float(arr.sum())) and not np.isfinite(arr).all():
         bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
         raise CoreError(f'{name}[{bad}] must be finite; got {_fmt(arr[bad])}')
-    asym = np.abs(arr - arr.swapaxes(1, 2)).max(axis=(1, 2))
-    scale = np.abs(arr).max(axis=(1, 2))
-    bad_sym = np.flatnonzero(asym > SYM_RTOL * scale)
-    if bad_sym.size:
-        k = int(bad_sym[0])
-        raise CoreError(
-            f'{name}[{k}] must be symmetric; got max |P - P^T| = {asym[k]:.3g} in '
-            f'{_fmt(arr[k])}; pass a covariance ({COV_UNITS[n]})'
-        )
-    arr = 0.5 * (arr + arr.swapaxes(1, 2))
-    # LDL^T pivots, vectorized over the stack
-    d1 = arr[:, 0, 0]
-    with np.errstate(divide='ignore', invalid='ignore'):
-        l10 = arr[:, 1, 0] / d1
-        d2 = arr[:, 1, 1] - l10 * arr[:, 1, 0]
-        ok = (d1 > 0.0) & (d2 > 0.0)
-        if n == 3:
-            l20 = arr[:, 2, 0] / d1
-            l21 = (arr[:, 2, 1] - l20 * arr[:, 1, 0]) / d2
-            d3 = arr[:, 2, 2] - l20 * arr[:, 2, 0] - l21 * l21 * d2
-            ok &= d3 > 0.0
-    bad_pd = np.flatnonzero(~ok)
-    if bad_pd.size:
-        k = int(bad_pd[0])
+    diff = arr - arr.swapaxes(1, 2)
+    if diff.any():
+        asym = np.abs(diff).max(axis=(1, 2))
+        bad_sym = np.flatnonzero(asym > SYM_RTOL * np.abs(arr).max(axis=(1, 2)))
+        if bad_sym.size:
+            k = int(bad_sym[0])
+            raise CoreError(
+                f'{name}[{k}] must be symmetric; got max |P - P^T| = {asym[k]:.3g} in '
+                f'{_fmt(arr[k])}; pass a covariance ({COV_UNITS[n]})'
+            )
+        arr = 0.5 * (arr + arr.swapaxes(1, 2))
+    p00, p01, p11 = arr[:, 0, 0], arr[:, 0, 1], arr[:, 1, 1]
+    minor2 = p00 * p11 - p01 * p01
+    ok = (p00 > 0.0) & (minor2 > 0.0)
+    if n == 3:
+        p02, p12, p22 = arr[:, 0, 2], arr[:, 1, 2], arr[:, 2, 2]
+        det = p22 * minor2 - p00 * p12 * p12 - p11 * p02 * p02 + 2.0 * p01 * p02 * p12
+        ok &= det > 0.0
+    if not ok.all():
+        k = int(np.flatnonzero(~ok)[0])
         eig = np.linalg.eigvalsh(arr[k])
         raise CoreError(
             f'{name}[{k}] must be symmetric positive definite; got eigenvalues {_fmt(eig)}; '

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,7 +55,13 @@ from dmv_sched.core.belief import Belief
 from dmv_sched.core.errors import CoreError
 from dmv_sched.core.gating import Gate, nis2
 from dmv_sched.core.measurement import MIN_RANGE, jacobians_unchecked
-from dmv_sched.core.omega import OMEGA_TOL, pencil_invariants, solve_u, solve_u_batch
+from dmv_sched.core.omega import (
+    OMEGA_TOL,
+    VECTOR_MIN_CANDIDATES,
+    pencil_invariants,
+    solve_u,
+    solve_u_batch,
+)
 
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
@@ -109,14 +116,15 @@ class DmvResult:
         return float(self.P[0, 0] + self.P[1, 1] + self.P[2, 2])
 
 
-@dataclass
-class _Prepared:
-    """Everything one update needs, from the checked inputs (private)."""
+class _Prepared(NamedTuple):
+    """Everything one update needs, as Python floats (private; the scalar fast path)."""
 
-    xi: NDArray[np.float64]
-    Pi: NDArray[np.float64]
-    C: NDArray[np.float64]  # P_i H_i^T, (3, 2)
-    H_i: NDArray[np.float64]  # (2, 3)
+    xi: NDArray[np.float64]  # checked x_i
+    Pi: NDArray[np.float64]  # checked P_i
+    x: list[float]  # x_i
+    P: list[list[float]]  # P_i
+    C: list[list[float]]  # C = P_i H_i^T, 3x2
+    h: tuple[float, float, float, float]  # (c, s, sq, cq): H_i = [[-c, -s, 0], [sq, -cq, -1]]
     A: tuple[float, float, float]  # a11, a12, a22
     B: tuple[float, float, float]
     R: tuple[float, float, float]
@@ -144,10 +152,10 @@ def _inputs(x_i, P_i, x_j, P_j, z, R, check: bool):
 
 def _prepare(x_i, P_i, x_j, P_j, z, R, check: bool) -> _Prepared:
     xi, Pi, xj, Pj, zz, RR = _inputs(x_i, P_i, x_j, P_j, z, R, check)
-    x0, y0, phi = xi.tolist()
+    x = xi.tolist()
     pj = xj.tolist()
-    dx = pj[0] - x0
-    dy = pj[1] - y0
+    dx = pj[0] - x[0]
+    dy = pj[1] - x[1]
     q = dx * dx + dy * dy
     r = math.sqrt(q)
     if not r > MIN_RANGE:
@@ -176,12 +184,14 @@ def _prepare(x_i, P_i, x_j, P_j, z, R, check: bool) -> _Prepared:
     zl = zz.tolist()
     Rl = RR.tolist()
     nu0 = zl[0] - r
-    nu1 = wrap_angle(zl[1] - math.atan2(dy, dx) + phi)  # z - h, bearing wrapped
+    nu1 = wrap_angle(zl[1] - math.atan2(dy, dx) + x[2])  # z - h, bearing wrapped
     return _Prepared(
         xi=xi,
         Pi=Pi,
-        C=np.array(C),
-        H_i=np.array([[-c, -s, 0.0], [sq, -cq, -1.0]]),
+        x=x,
+        P=P,
+        C=C,
+        h=(c, s, sq, cq),
         A=(a11, a12, a22),
         B=(b11, b12, b22),
         R=(Rl[0][0], Rl[0][1], Rl[1][1]),
@@ -189,8 +199,51 @@ def _prepare(x_i, P_i, x_j, P_j, z, R, check: bool) -> _Prepared:
     )
 
 
+def _posterior(prep: _Prepared, omega: float) -> tuple[list[float], list[list[float]]]:
+    """(x+, P+) at ``omega`` < 1 on Python floats: the formulas of the module docstring."""
+    u = 1.0 - omega
+    iw = 1.0 / omega
+    a11, a12, a22 = prep.A
+    b11, b12, b22 = prep.B
+    r11, r12, r22 = prep.R
+    # T = u (B/omega + R) + A = (1 - omega) S(omega)
+    t11 = u * (b11 * iw + r11) + a11
+    t12 = u * (b12 * iw + r12) + a12
+    t22 = u * (b22 * iw + r22) + a22
+    idet = 1.0 / (t11 * t22 - t12 * t12)
+    i11, i12, i22 = t22 * idet, -t12 * idet, t11 * idet
+    # Kt = C T^-1 / omega; K = u Kt = (P_i/omega) H_i^T S^-1
+    Kt = [((c0 * i11 + c1 * i12) * iw, (c0 * i12 + c1 * i22) * iw) for c0, c1 in prep.C]
+    c, s, sq, cq = prep.h
+    nu0, nu1 = prep.nu
+    x = prep.x
+    x_new = [x[a] + u * (Kt[a][0] * nu0 + Kt[a][1] * nu1) for a in range(3)]  # x+ = x_i + K nu
+    x_new[2] = wrap_angle(x_new[2])
+    # I - K H_i, row by row (H_i columns: (-c, sq), (-s, -cq), (0, -1))
+    G = []
+    for a, (k0, k1) in enumerate(Kt):
+        row = [u * (c * k0 - sq * k1), u * (s * k0 + cq * k1), u * k1]
+        row[a] += 1.0
+        G.append(row)
+    P = prep.P
+    M = [[g[0] * P[0][b] + g[1] * P[1][b] + g[2] * P[2][b] for b in range(3)] for g in G]
+    w11, w12, w22 = a11 + u * r11, a12 + u * r12, a22 + u * r22  # A + u R
+    KtW = [(k0 * w11 + k1 * w12, k0 * w12 + k1 * w22) for k0, k1 in Kt]
+    # Joseph: (I - K H)(P_i/omega)(I - K H)^T + u Kt (A + u R) Kt^T
+    out = [[0.0] * 3 for _ in range(3)]
+    for a in range(3):
+        Ma, KWa = M[a], KtW[a]
+        for b in range(a, 3):
+            Gb, Ktb = G[b], Kt[b]
+            v = (Ma[0] * Gb[0] + Ma[1] * Gb[1] + Ma[2] * Gb[2]) * iw + u * (
+                KWa[0] * Ktb[0] + KWa[1] * Ktb[1]
+            )
+            out[a][b] = out[b][a] = v
+    return x_new, out
+
+
 def _joseph(Pi, C, H_i, A, B, R, omega):
-    """(P+, K) at ``omega``; leading dimensions broadcast (omega of shape (...))."""
+    """P+ at ``omega`` for stacks (leading dimensions broadcast; omega of shape (...))."""
     om = np.asarray(omega, dtype=np.float64)[..., None, None]
     u = 1.0 - om
     T = u * (B / om + R) + A  # T = (1 - omega) S(omega)
@@ -201,13 +254,29 @@ def _joseph(Pi, C, H_i, A, B, R, omega):
     Tinv[..., 0, 1] = -T[..., 0, 1] / det
     Tinv[..., 1, 0] = -T[..., 1, 0] / det
     Kt = (C @ Tinv) / om  # K = u Kt = (P_i/omega) H_i^T S^-1
-    K = u * Kt
-    IKH = _EYE3 - K @ H_i
-    # Joseph: (I - K H)(P_i/omega)(I - K H)^T + K (A/u + R) K^T
-    P = IKH @ (Pi / om) @ np.swapaxes(IKH, -1, -2) + u * (
-        Kt @ (A + u * R) @ np.swapaxes(Kt, -1, -2)
+    IKH = _EYE3 - (u * Kt) @ H_i
+    # Joseph: (I - K H)(P_i/omega)(I - K H)^T + u Kt (A + u R) Kt^T
+    P = (IKH @ Pi) @ np.swapaxes(IKH, -1, -2) / om + u * (
+        (Kt @ (A + u * R)) @ np.swapaxes(Kt, -1, -2)
     )
-    return 0.5 * (P + np.swapaxes(P, -1, -2)), K
+    return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+def _joseph_trace(Pi, C, H_i, A, B, R, omega):
+    """trace(P+) of :func:`_joseph` for a stack of m candidates (omega of shape (m,))."""
+    om = omega[:, None, None]
+    u = 1.0 - om
+    T = u * (B / om + R) + A  # T = (1 - omega) S(omega)
+    t11, t12, t22 = T[:, 0, 0], T[:, 0, 1], T[:, 1, 1]
+    adj = np.empty_like(T)
+    adj[:, 0, 0] = t22
+    adj[:, 1, 1] = t11
+    adj[:, 0, 1] = adj[:, 1, 0] = -t12
+    Kt = (C @ adj) / (om * (t11 * t22 - t12 * t12)[:, None, None])  # C T^-1 / omega
+    IKH = _EYE3 - (u * Kt) @ H_i
+    # tr[(I - K H)(P_i/omega)(I - K H)^T] + u tr[Kt (A + u R) Kt^T]
+    tr = ((IKH @ Pi) * IKH).sum(axis=(1, 2)) / omega
+    return tr + u[:, 0, 0] * ((Kt @ (A + u * R)) * Kt).sum(axis=(1, 2))
 
 
 def _sym(t: tuple[float, float, float]) -> NDArray[np.float64]:
@@ -215,19 +284,17 @@ def _sym(t: tuple[float, float, float]) -> NDArray[np.float64]:
 
 
 def _result(prep: _Prepared, omega: float, n_evals: int, nis: float) -> DmvResult:
-    nu = np.array(prep.nu)
-    if omega == 1.0:
-        x, P = prep.xi, prep.Pi
+    if omega == 1.0:  # K = 0: the prior, exactly
+        x, P = prep.xi.copy(), prep.Pi.copy()
     else:
-        P, K = _joseph(prep.Pi, prep.C, prep.H_i, _sym(prep.A), _sym(prep.B), _sym(prep.R), omega)
-        x = prep.xi + K @ nu  # x+ = x_i + K nu, Eq. (4a)
-        x[2] = wrap_angle(float(x[2]))
+        xl, Pl = _posterior(prep, omega)
+        x, P = np.array(xl), np.array(Pl)
     return DmvResult(
-        x=_checks.readonly(x.copy() if x is prep.xi else x),
-        P=_checks.readonly(P.copy() if P is prep.Pi else P),
+        x=_checks.readonly(x),
+        P=_checks.readonly(P),
         omega=omega,
         n_evals=n_evals,
-        innovation=_checks.readonly(nu),
+        innovation=_checks.readonly(np.array(prep.nu)),
         nis=nis,
     )
 
@@ -277,7 +344,8 @@ def dmv_update(
         P_j: j's covariance: (3, 3) for a teammate (position block used) or (2, 2).
         z: measurement [range m > 0, bearing rad], (2,).
         R: measurement noise covariance, (2, 2).
-        omega_tol: relative tolerance on u* = 1 - omega* (see :mod:`~dmv_sched.core.omega`).
+        omega_tol: stopping tolerance of the omega* search, relative on u = 1 - omega
+            (:data:`~dmv_sched.core.omega.OMEGA_TOL`; the result is far more accurate).
         gate: innovation gate; a rejected measurement returns the prior with
             ``accepted=False``. None: no gating.
         check: validate the inputs (default). ``False`` skips validation (hot loop:
@@ -353,9 +421,11 @@ def independent_update(
     """
     prep = _prepare(x_i, P_i, x_j, P_j, z, R, check)
     A, B, Rm = _sym(prep.A), _sym(prep.B), _sym(prep.R)
+    c, s, sq, cq = prep.h
+    H_i = np.array([[-c, -s, 0.0], [sq, -cq, -1.0]])
     S = B + A + Rm
-    K = prep.C @ np.linalg.inv(S)
-    IKH = _EYE3 - K @ prep.H_i
+    K = np.array(prep.C) @ np.linalg.inv(S)
+    IKH = _EYE3 - K @ H_i
     P = IKH @ prep.Pi @ IKH.T + K @ (A + Rm) @ K.T
     nu = np.array(prep.nu)
     x = prep.xi + K @ nu
@@ -439,10 +509,26 @@ def dmv_merit_batch(
     C = Pi @ np.swapaxes(H_i, 1, 2)  # C = P_i H_i^T, (m, 3, 2)
     B = H_i @ C  # B = H_i P_i H_i^T
     A = D @ Pj[:, :2, :2] @ np.swapaxes(D, 1, 2)  # A = H_j P_j H_j^T
-    b11, b12, b22 = B[:, 0, 0], B[:, 0, 1], B[:, 1, 1]
-    a11, a12, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
-    r11, r12, r22 = RR[..., 0, 0], RR[..., 0, 1], RR[..., 1, 1]
-    u, _ = solve_u_batch(*pencil_invariants(a11, a12, a22, b11, b12, b22, r11, r12, r22), tol=tol)
+    m = H_i.shape[0]
+    if m >= VECTOR_MIN_CANDIDATES:
+        inv = pencil_invariants(
+            A[:, 0, 0], A[:, 0, 1], A[:, 1, 1], B[:, 0, 0], B[:, 0, 1], B[:, 1, 1],
+            RR[..., 0, 0], RR[..., 0, 1], RR[..., 1, 1],
+        )  # fmt: skip
+        u, _ = solve_u_batch(*inv, tol=tol)
+    else:  # a plain loop is faster here (see omega.VECTOR_MIN_CANDIDATES); same steps
+        Al = A.reshape(m, 4).tolist()
+        Bl = B.reshape(m, 4).tolist()
+        Rl = RR.reshape(-1, 4).tolist()
+        Rl = Rl * m if len(Rl) == 1 else Rl
+        u = np.array(
+            [
+                solve_u(
+                    *pencil_invariants(a[0], a[1], a[3], b[0], b[1], b[3], *r[:2], r[3]), tol=tol
+                )[0]
+                for a, b, r in zip(Al, Bl, Rl, strict=True)
+            ]
+        )
     omega = 1.0 - u
     if gate is not None and gate.enabled and ZZ is not None:
         dx = Xj[:, 0] - xi[0]
@@ -450,7 +536,7 @@ def dmv_merit_batch(
         nu0 = ZZ[:, 0] - np.sqrt(dx * dx + dy * dy)
         nu1 = wrap_angle(ZZ[:, 1] - np.arctan2(dy, dx) + xi[2])
         k = gate.weight
-        stat = nis2(nu0, nu1, k * (b11 + a11) + r11, k * (b12 + a12) + r12, k * (b22 + a22) + r22)
+        S = k * (B + A) + RR
+        stat = nis2(nu0, nu1, S[:, 0, 0], S[:, 0, 1], S[:, 1, 1])
         omega = np.where(stat <= gate.threshold, omega, 1.0)
-    P, _ = _joseph(Pi, C, H_i, A, B, RR, omega)
-    return P[:, 0, 0] + P[:, 1, 1] + P[:, 2, 2], omega
+    return _joseph_trace(Pi, C, H_i, A, B, RR, omega), omega

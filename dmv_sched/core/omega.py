@@ -57,13 +57,18 @@ of phi': the first step from u = 0 is taken in u, the following ones in
 s = u^-2, in which phi' is nearly affine when j is far more certain than i
 (phi'(u) ~ C/u^2 - K; the landmark case, where u* ~ sqrt(dA) is tiny); a step that
 leaves the bracket is replaced by bisection (geometric when hi > 4 lo). The
-iteration stops when a step is below ``tol * u``. On 6,000 random teammate and
-landmark geometries it needs 5-6 evaluations (median, counting the one at omega = 1)
-and at most ~10; tests check the result against a dense grid of Eq. (5).
+iteration stops when a step is below ``tol * u`` (:data:`OMEGA_TOL`). On 6,000 random
+teammate and landmark geometries it needs 5 evaluations (median, counting the one at
+omega = 1; mean 5.5) and at most 9, and u* is within 3e-11 (relative) of a
+bracketing solver run to machine precision; tests check it against a dense grid of
+Eq. (5) and bound the evaluations.
 
 ``solve_u`` runs on Python floats (one candidate: no numpy call overhead);
 ``solve_u_batch`` runs the same iteration vectorized over m candidates. Both share
-:func:`phi_derivatives` and take the same steps, so they agree to the last bit.
+:func:`phi_derivatives` and take the same steps, so they agree to the last bit, and
+:func:`solve_u_many` picks the faster for the number of candidates: at the scheduler's
+m = 4..32 numpy's per-call overhead (~90 calls per vectorized iteration) loses to a
+plain loop, which costs ~1 us per candidate and iteration.
 """
 
 from __future__ import annotations
@@ -79,8 +84,11 @@ from dmv_sched.core.errors import CoreError
 #: Upper end of the bracket for u* = 1 - omega* (omega* > 1/3 for a 3-state pose).
 U_MAX = 2.0 / 3.0
 
-#: Default relative tolerance on u* = 1 - omega* (a Halley step below tol * u stops).
-OMEGA_TOL = 1e-10
+#: Default stopping tolerance: the iteration stops after a Halley step below tol * u
+#: (u = 1 - omega), and that last step is kept. Halley converges cubically, so the
+#: result is far closer than tol: on 6,000 random cases the relative error of u* was
+#: below 3e-11 (median 3e-15) for any tol <= 1e-4; 1e-8 costs ~0.3 evaluations more.
+OMEGA_TOL = 1e-8
 
 #: Iteration cap (never reached in practice: bisection alone gets 1e-10 in < 60).
 MAX_EVALS = 80
@@ -216,6 +224,27 @@ def solve_u_batch(tA, dA, tB, dB, c, tol: float = OMEGA_TOL):
     return u, n
 
 
+#: Below this many candidates a Python loop of :func:`solve_u` beats :func:`solve_u_batch`:
+#: numpy's ~0.5 us per call times ~90 calls per iteration outweighs ~1 us per candidate
+#: and iteration in plain floats (measured crossover ~80 on the 2-core dev machine).
+VECTOR_MIN_CANDIDATES = 64
+
+
+def solve_u_many(tA, dA, tB, dB, c, tol: float = OMEGA_TOL):
+    """u* and n_evals for arrays of candidates, by the faster driver for their number.
+
+    Both drivers take the same steps, so the choice never changes a result.
+    """
+    if tA.shape[0] >= VECTOR_MIN_CANDIDATES:
+        return solve_u_batch(tA, dA, tB, dB, c, tol=tol)
+    cols = (v.tolist() for v in (tA, dA, tB, dB, c))
+    out = [solve_u(*row, tol=tol) for row in zip(*cols, strict=True)]
+    if not out:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    u, n = zip(*out, strict=True)
+    return np.array(u), np.array(n, dtype=np.int64)
+
+
 def _pencil_entries(name: str, value: ArrayLike, batch: bool):
     arr = _checks.as_array(name, value)
     if arr.shape[-2:] != (2, 2) or arr.ndim != (3 if batch else 2):
@@ -244,5 +273,5 @@ def omega_star(A: ArrayLike, B: ArrayLike, R: ArrayLike, *, tol: float = OMEGA_T
 def omega_star_batch(A: ArrayLike, B: ArrayLike, R: ArrayLike, *, tol: float = OMEGA_TOL):
     """omega* for m candidates: A, B, R of shape (m, 2, 2); returns (omegas (m,), n_evals (m,))."""
     ent = [v for name, m in (('A', A), ('B', B), ('R', R)) for v in _pencil_entries(name, m, True)]
-    u, n = solve_u_batch(*pencil_invariants(*ent), tol=tol)
+    u, n = solve_u_many(*pencil_invariants(*ent), tol=tol)
     return 1.0 - u, n

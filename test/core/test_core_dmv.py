@@ -346,3 +346,23 @@ def test_batch_bad_input_names_the_candidate():
 def test_fixed_omega_rejects_zero():
     with pytest.raises(CoreError, match=r'omega must be in \(0, 1\]; got 0\.0'):
         dmv_update_fixed(*GOOD, omega=0.0)
+
+
+def test_batch_merit_drivers_agree_across_the_vector_threshold():
+    """m >= VECTOR_MIN_CANDIDATES runs the vectorized search; results match the loop."""
+    from dmv_sched.core.omega import VECTOR_MIN_CANDIDATES
+
+    rng = np.random.default_rng(17)
+    m = VECTOR_MIN_CANDIDATES + 16
+    x_i, P_i, *_ = random_problem(17)
+    cands = [random_problem(int(rng.integers(2**32)), *rng.uniform(-3, 1, 2)) for _ in range(m)]
+    X_j = np.array([np.concatenate([x_i[:2] + c[2][:2] - c[0][:2], c[2][2:]]) for c in cands])
+    P_j = np.array([c[3] for c in cands])
+    R = cands[0][5]
+    big, w_big = dmv_merit_batch(x_i, P_i, X_j, P_j, None, R)
+    parts = [
+        dmv_merit_batch(x_i, P_i, X_j[k : k + 8], P_j[k : k + 8], None, R) for k in range(0, m, 8)
+    ]
+    assert np.array_equal(w_big, np.concatenate([p[1] for p in parts]))
+    assert np.allclose(big, np.concatenate([p[0] for p in parts]), rtol=1e-15, atol=0)
+    assert (w_big < 1).sum() > m // 4
