@@ -30,15 +30,16 @@ Feature sets (:data:`FEATURE_SETS`; columns in this order):
 
 ``los12`` (v1), invariant features (uses z). The update depends on the world frame only
 through the line of sight, at world angle ``theta = phi + z_bearing``; rotating P_i's
-position block into the (along, across) line-of-sight frame by ``C = rot(theta)`` removes
-the dependence on x, y and phi altogether, and logarithms tame the six decades the traces
-span::
+position block into the (along l, across a) line-of-sight frame, ``C = rot(theta)``,
+removes the dependence on x, y and phi altogether, and logarithms tame the seven decades
+the traces span::
 
     0      log trace(P_i)
-    1-6    (C^T P_pos C)_ll, _la, _aa, (C^T P_pos,phi)_l, _a, P_phiphi, each / trace(P_i)
+    1-3    log P_ll, log P_aa, log P_phiphi    variances of C^T P_pos C, and of the yaw
+    4-6    rho_la, rho_lphi, rho_aphi          the correlations among the three
     7      log z_range
     8-9    log R00, log R11
-    10     R01 / sqrt(R00 R11)
+    10     rho_R = R01 / sqrt(R00 R11)
     11     log trace_j
 
 Normalization (zero mean, unit variance per column) is not done here: the first step of the
@@ -149,21 +150,31 @@ def _los12(x, P, R, trace_j, z):
     _positive(trace_j, 'trace_j')
     _positive(R[:, 0, 0], 'R00')
     _positive(R[:, 1, 1], 'R11')
-    tr = np.trace(P, axis1=1, axis2=2)
-    _positive(tr, 'trace(P_i)')
     theta = x[:, 2] + z[:, 1]
     c, s = np.cos(theta), np.sin(theta)
     a00, a01, a11 = P[:, 0, 0], 0.5 * (P[:, 0, 1] + P[:, 1, 0]), P[:, 1, 1]
     b0, b1 = 0.5 * (P[:, 0, 2] + P[:, 2, 0]), 0.5 * (P[:, 1, 2] + P[:, 2, 1])
+    # C^T P_pos C and C^T P_pos,phi with C = [e_l e_a], e_l = (c, s), e_a = (-s, c)
+    ll = c * c * a00 + 2.0 * c * s * a01 + s * s * a11
+    la = -c * s * a00 + (c * c - s * s) * a01 + c * s * a11
+    aa = s * s * a00 - 2.0 * c * s * a01 + c * c * a11
+    lp = c * b0 + s * b1
+    ap = -s * b0 + c * b1
+    pp = P[:, 2, 2]
+    for value, what in (
+        (ll, 'P_i along the line of sight'),
+        (aa, 'P_i across it'),
+        (pp, 'P_i yaw'),
+    ):
+        _positive(value, what)
     out = np.empty((trace_j.shape[0], 12), dtype=np.float64)
-    out[:, 0] = np.log(tr)
-    # C^T A C with C = [e_l e_a], e_l = (c, s), e_a = (-s, c)
-    out[:, 1] = (c * c * a00 + 2.0 * c * s * a01 + s * s * a11) / tr
-    out[:, 2] = (-c * s * a00 + (c * c - s * s) * a01 + c * s * a11) / tr
-    out[:, 3] = (s * s * a00 - 2.0 * c * s * a01 + c * c * a11) / tr
-    out[:, 4] = (c * b0 + s * b1) / tr
-    out[:, 5] = (-s * b0 + c * b1) / tr
-    out[:, 6] = P[:, 2, 2] / tr
+    out[:, 0] = np.log(ll + aa + pp)  # = log trace(P_i): the trace is rotation-invariant
+    out[:, 1] = np.log(ll)
+    out[:, 2] = np.log(aa)
+    out[:, 3] = np.log(pp)
+    out[:, 4] = la / np.sqrt(ll * aa)
+    out[:, 5] = lp / np.sqrt(ll * pp)
+    out[:, 6] = ap / np.sqrt(aa * pp)
     out[:, 7] = np.log(z[:, 0])
     out[:, 8] = np.log(R[:, 0, 0])
     out[:, 9] = np.log(R[:, 1, 1])
@@ -184,12 +195,12 @@ def _trace_los(features: np.ndarray) -> np.ndarray:
 _PAPER16_NAMES = ('x', 'y', 'phi', *_P_NAMES, 'R00', 'R01', 'R11', 'trace_Pj')
 _LOS12_NAMES = (
     'log_trace_Pi',
-    'Pll_n',
-    'Pla_n',
-    'Paa_n',
-    'Plphi_n',
-    'Paphi_n',
-    'Pphiphi_n',
+    'log_Pll',
+    'log_Paa',
+    'log_Pphiphi',
+    'rho_la',
+    'rho_lphi',
+    'rho_aphi',
     'log_z_range',
     'log_R00',
     'log_R11',
@@ -226,8 +237,8 @@ _REGISTRY: dict[str, _Entry] = {
             _LOS12_NAMES,
             1,
             True,
-            'invariant: log trace(P_i), P_i in the line-of-sight frame / trace, log range, '
-            'log R, rho_R, log trace(P_j)',
+            'invariant: log trace(P_i), P_i in the line-of-sight frame (log variances, '
+            'correlations), log range, log R, rho_R, log trace(P_j)',
         ),
         _los12,
         _trace_los,

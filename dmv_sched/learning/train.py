@@ -386,9 +386,200 @@ def scaled_split(n_samples: int) -> tuple[int, int, int]:
     return n_train, n_dev, n_test
 
 
+@dataclass
+class TrainResult:
+    """Outcome of :func:`train_surrogate`.
+
+    Attributes:
+        pipeline: the fitted scikit-learn pipeline.
+        onnx_bytes: its ONNX export.
+        card: the model card.
+        history: per-epoch losses.
+        predictions: split name -> (y, y_hat, group) of the test split and the disjoint
+            time range (ONNX predictions, decoded to trace(P_i+)).
+        paths: written files (model, card, plots) by role.
+
+    """
+
+    pipeline: object
+    onnx_bytes: bytes
+    card: dict
+    history: History
+    predictions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    paths: dict[str, Path] = field(default_factory=dict)
+
+
+def evaluate(onnx_bytes: bytes, spec, transform: str, samples) -> tuple[dict, np.ndarray]:
+    """Metrics of the ONNX model on ``samples`` (regression and selection); and y_hat."""
+    X = samples.features(spec)
+    y_hat = decode_target(transform, onnx_raw_outputs(onnx_bytes, X), X, spec)
+    metrics = regression_metrics(samples.y, y_hat)
+    metrics.update(selection_metrics(samples.y, y_hat, samples.group))
+    return metrics, y_hat
+
+
+def train_surrogate(
+    dataset,
+    *,
+    n_samples: int = PAPER_SAMPLES,
+    seed: int = 0,
+    features: str = 'los12',
+    config: TrainConfig | None = None,
+    train_fraction: float = 0.7,
+    n_eval: int = 5_000,
+    source: str = 'synthetic',
+    distribution=None,
+    out_dir: str | Path | None = None,
+    stem: str = 'surrogate_trace',
+    plots_dir: str | Path | None = None,
+    card_extra: dict | None = None,
+    log: Callable[[str], None] = print,
+    log_every: int = 10,
+) -> TrainResult:
+    """Generate data, train, export, evaluate and (optionally) write the model and plots.
+
+    Data: ``n_samples`` samples from the first ``train_fraction`` of the dataset's time
+    range, split like the paper (40,987 / 5,000 / 5,000 for the default size); plus
+    ``n_eval`` samples from the rest of the time range (seed ``seed + 1``), the disjoint
+    evaluation. Metrics are those of the exported ONNX model.
+
+    Args:
+        dataset: a :class:`dmv_sched.io.utias.Dataset`.
+        n_samples, seed, features, source, distribution: see
+            :func:`~dmv_sched.learning.datagen.generate_samples`.
+        config: hyper-parameters (default :class:`TrainConfig`, seeded with ``seed``).
+        train_fraction: share of the time range the model is trained on.
+        n_eval: samples of the disjoint time range (0: skip).
+        out_dir: where ``stem.onnx`` and ``stem.json`` go; None: write nothing.
+        plots_dir: where ``stem_scatter.png`` (Fig. 8) goes; None: no plot.
+        card_extra: more top-level entries of the model card.
+        log: progress sink.
+        log_every: epochs between progress lines.
+
+    """
+    from dmv_sched.learning.datagen import generate_samples, time_split
+
+    spec = get_feature_spec(features)
+    config = config or TrainConfig(seed=seed)
+    train_range, eval_range = time_split(dataset, train_fraction)
+    split = scaled_split(int(n_samples))
+
+    def gen_progress(done: int, total: int) -> None:
+        log(f'  samples {done}/{total}')
+
+    log(
+        f'generating {n_samples} samples from {dataset.name} ({source} measurements), '
+        f'time range [{train_range[0]}, {train_range[1]}) ns, seed {seed}'
+    )
+    samples = generate_samples(
+        dataset,
+        n_samples,
+        seed,
+        train_range,
+        source=source,
+        distribution=distribution,
+        progress=gen_progress,
+    )
+    log(f'  done in {samples.meta["wall_time_s"]:.1f} s ({samples.meta["groups"]} steps)')
+    s_train, s_dev, s_test = split_indices(len(samples), split)
+    X = samples.features(spec)
+    t = encode_target(config.target, samples.y, X, spec)
+
+    def fit_progress(epoch: int, history: History) -> None:
+        if epoch % log_every == 0 or epoch == config.epochs or epoch == 1:
+            log(
+                f'  epoch {epoch:3d}/{config.epochs}: train MSE {history.train_mse[-1]:.4e}, '
+                f'dev MSE {history.dev_mse[-1]:.4e} ({history.wall_time_s:.1f} s)'
+            )
+
+    log(
+        f'training {spec.name} ({spec.n_features} features) -> {config.target} target: '
+        f'MLP {list(config.hidden)}, lr {config.learning_rate}, batch {config.batch_size}, '
+        f'{config.epochs} epochs, split {split}'
+    )
+    pipe, history = fit_pipeline(
+        X[s_train], t[s_train], config, X[s_dev], t[s_dev], progress=fit_progress
+    )
+    onnx_bytes = export_onnx(pipe, spec.n_features)
+    agreement = onnx_agreement(onnx_bytes, pipe, X[s_test])
+    metrics: dict[str, object] = {}
+    predictions = {}
+    for name, sl in (('dev', s_dev), ('test', s_test)):
+        part = samples.subset(sl)
+        metrics[name], y_hat = evaluate(onnx_bytes, spec, config.target, part)
+        predictions[name] = (part.y, y_hat, part.group)
+    eval_meta = None
+    if n_eval > 0:
+        log(
+            f'generating {n_eval} samples of the disjoint time range [{eval_range[0]}, '
+            f'{eval_range[1]}) ns, seed {seed + 1}'
+        )
+        held = generate_samples(
+            dataset, n_eval, seed + 1, eval_range, source=source, distribution=distribution
+        )
+        metrics['disjoint_time'], y_hat = evaluate(onnx_bytes, spec, config.target, held)
+        predictions['disjoint_time'] = (held.y, y_hat, held.group)
+        eval_meta = {k: held.meta[k] for k in ('n', 'seed', 'time_range_ns', 'groups')}
+    metrics['onnx_vs_sklearn_test'] = agreement
+    for name in ('test', 'disjoint_time'):
+        if name in metrics:
+            m = metrics[name]
+            log(
+                f'{name}: R^2 {m["r2"]:.4f}, MAPE {m["mape_pct"]:.2f} %, RMSE {m["rmse"]:.4g}, '
+                f'top-1 {m.get("top1_accuracy", float("nan")):.3f}'
+            )
+    log(f'ONNX vs sklearn on the test split: max |diff| {agreement["max_abs_output"]:.2e}')
+    data = {
+        'dataset': dataset.name,
+        'source_meta': dict(getattr(dataset, 'meta', {})),
+        'n_samples': len(samples),
+        'split': {'train': split[0], 'dev': split[1], 'test': split[2]},
+        'seed': seed,
+        'train_fraction': train_fraction,
+        'train_time_range_ns': list(train_range),
+        'eval_time_range_ns': list(eval_range),
+        'disjoint_eval': eval_meta,
+        'generation': {k: v for k, v in samples.meta.items() if k != 'dataset'},
+    }
+    card = model_card(
+        spec=spec,
+        config=config,
+        onnx_bytes=onnx_bytes,
+        model_file=f'{stem}.onnx',
+        data=data,
+        metrics=metrics,
+        history=history,
+        extra=card_extra,
+    )
+    result = TrainResult(pipe, onnx_bytes, card, history, predictions)
+    if out_dir is not None:
+        result.paths['model'] = write_model(out_dir, stem, onnx_bytes, card)
+        result.paths['card'] = result.paths['model'].with_suffix('.json')
+        log(f'wrote {result.paths["model"]} and {result.paths["card"]}')
+    if plots_dir is not None:
+        from dmv_sched.learning.plots import plot_scatter
+
+        head = f'test split (first {train_fraction:.0%} of the time)'
+        panels = [(head, *predictions['test'][:2], metrics['test'])]
+        if 'disjoint_time' in predictions:
+            panels.append(
+                (
+                    f'disjoint time range (last {1 - train_fraction:.0%})',
+                    *predictions['disjoint_time'][:2],
+                    metrics['disjoint_time'],
+                )
+            )
+        result.paths['scatter'] = plot_scatter(panels, Path(plots_dir) / f'{stem}_scatter.png')
+        log(f'wrote {result.paths["scatter"]}')
+    return result
+
+
 __all__ = [
     'PAPER_SAMPLES',
     'PAPER_SPLIT',
+    'TrainResult',
+    'evaluate',
+    'train_surrogate',
     'History',
     'TrainConfig',
     'decode_target',

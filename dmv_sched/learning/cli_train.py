@@ -1,0 +1,278 @@
+"""``dmv-sched train``: data generation, training, ONNX export, metrics and plots.
+
+Top-level imports stay light (argparse only); the work is imported inside :func:`run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from dmv_sched.learning.errors import LearningError
+
+DEFAULT_SAMPLES = 50_987
+DEFAULT_FEATURES = 'los12'
+DEFAULT_TARGET = 'log_ratio'
+
+
+def _hidden(text: str) -> tuple[int, ...]:
+    try:
+        out = tuple(int(h) for h in text.split(','))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f'{text!r} is not a comma-separated list of units'
+        ) from err
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(f'{text!r}: every layer needs >= 1 unit')
+    return out
+
+
+def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser:
+    """Add the ``train`` subcommand to ``subparsers``; returns its parser."""
+    p = subparsers.add_parser(
+        name,
+        help=help_text,
+        description='Generate samples from a UTIAS dataset (seed paper Sec. IV-A), train the '
+        'surrogate MLP (Table II), export it to ONNX and write its model card and Fig. 8.',
+    )
+    p.add_argument('--dataset', default='embedded', help="dataset directory or 'embedded'")
+    p.add_argument('--samples', type=int, default=DEFAULT_SAMPLES, help='number of samples')
+    p.add_argument('--seed', type=int, default=0, help='seed of data and training')
+    p.add_argument(
+        '--features', default=DEFAULT_FEATURES, help='feature set: paper16, paper16+z, los12'
+    )
+    p.add_argument(
+        '--target',
+        default=DEFAULT_TARGET,
+        choices=('identity', 'log', 'log_ratio'),
+        help="regression target ('identity' is the paper's trace(P_i+))",
+    )
+    p.add_argument('--epochs', type=int, default=200)
+    p.add_argument('--lr', type=float, default=0.01, help='Adam learning rate')
+    p.add_argument('--batch-size', type=int, default=256)
+    p.add_argument('--hidden', type=_hidden, default=(14, 14, 14, 14), help='e.g. 14,14,14,14')
+    p.add_argument(
+        '--train-fraction',
+        type=float,
+        default=0.7,
+        help='share of the time range to train on; the rest is the disjoint evaluation',
+    )
+    p.add_argument('--eval-samples', type=int, default=5000, help='samples of the disjoint range')
+    p.add_argument('--source', default='synthetic', choices=('synthetic', 'real'))
+    p.add_argument('--trace-min', type=float, default=1e-4, help='belief trace range, low')
+    p.add_argument('--trace-max', type=float, default=1e3, help='belief trace range, high')
+    p.add_argument('--out', default='surrogate_model', help='directory of the .onnx and .json')
+    p.add_argument('--name', default='surrogate_trace', help='file stem of the model')
+    p.add_argument('--plots', default=None, help='directory of the PNGs (default: --out)')
+    p.add_argument('--no-plots', action='store_true', help='write no PNG')
+    p.add_argument(
+        '--analysis',
+        action='store_true',
+        help='also run the operating-range check and the Bayes-limit estimate (~30 s) and '
+        'record them in the card',
+    )
+    p.add_argument(
+        '--ablation',
+        default=None,
+        metavar='SETS',
+        help='instead of one model: train each comma-separated feature set (and write a '
+        'JSON table to --out), e.g. paper16,paper16+z,los12',
+    )
+    p.add_argument('--ablation-seeds', type=int, default=3, help='training seeds per set')
+    p.add_argument('--quiet', action='store_true', help='print only the summary')
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``dmv-sched train``."""
+    from dmv_sched.io.utias import load_dataset
+    from dmv_sched.learning.datagen import BeliefDistribution
+    from dmv_sched.learning.features import get_feature_spec
+    from dmv_sched.learning.train import TrainConfig, train_surrogate
+
+    def log(text: str) -> None:
+        if not args.quiet:
+            print(text, flush=True)
+
+    if args.samples < 3:
+        raise LearningError(f'--samples {args.samples} is too small; give at least 3')
+    get_feature_spec(args.features)
+    distribution = BeliefDistribution(trace_range=(args.trace_min, args.trace_max))
+    start = time.perf_counter()
+    dataset = load_dataset(args.dataset)
+    out = Path(args.out)
+    if args.ablation:
+        return _ablation(args, dataset, distribution, out, log)
+    config = TrainConfig(
+        hidden=args.hidden,
+        learning_rate=args.lr,
+        batch_size=args.batch_size,
+        epochs=args.epochs,
+        target=args.target,
+        seed=args.seed,
+    )
+    extra = {}
+    if args.analysis:
+        extra['analysis'] = _analysis(dataset, distribution, args, log)
+    plots = None if args.no_plots else Path(args.plots or args.out)
+    result = train_surrogate(
+        dataset,
+        n_samples=args.samples,
+        seed=args.seed,
+        features=args.features,
+        config=config,
+        train_fraction=args.train_fraction,
+        n_eval=args.eval_samples,
+        source=args.source,
+        distribution=distribution,
+        out_dir=None,
+        plots_dir=plots,
+        stem=args.name,
+        card_extra=extra,
+        log=log,
+    )
+    total = time.perf_counter() - start
+    result.card['training']['command_wall_time_s'] = round(total, 1)
+    result.card['training']['cli_args'] = {
+        k: list(v) if isinstance(v, tuple) else v
+        for k, v in vars(args).items()
+        if isinstance(v, (str, int, float, bool, tuple, type(None))) and k != 'func'
+    }
+    from dmv_sched.learning.train import write_model
+
+    path = write_model(out, args.name, result.onnx_bytes, result.card)
+    m = result.card['metrics']
+    print(f'model: {path} (+ {path.with_suffix(".json").name})')
+    for split in ('test', 'disjoint_time'):
+        if split in m:
+            s = m[split]
+            print(
+                f'{split}: R^2 {s["r2"]:.4f} (log-trace R^2 {s.get("r2_log", float("nan")):.4f}), '
+                f'MAPE {s["mape_pct"]:.2f} %, median APE {s["median_ape_pct"]:.2f} %, '
+                f'top-1 {s.get("top1_accuracy", float("nan")):.3f}'
+            )
+    print(f'ONNX vs sklearn: max |diff| {m["onnx_vs_sklearn_test"]["max_abs_output"]:.2e}')
+    print(
+        f'training {result.history.wall_time_s:.1f} s; whole command {total:.1f} s '
+        '(data generation, training, export, evaluation, plots)'
+    )
+    return 0
+
+
+def _analysis(dataset, distribution, args, log) -> dict:
+    from dmv_sched.learning.analysis import label_spread, operating_ranges
+    from dmv_sched.learning.datagen import generate_samples, time_split
+
+    log('operating ranges: dead reckoning and landmark-aided runs over the whole dataset')
+    ranges = operating_ranges(dataset)
+    for mode in ('dead_reckoning', 'landmarks'):
+        tr = ranges[mode]['trace']
+        log(f'  {mode}: trace(P) min {tr[0]:.3g}, median {tr[3]:.3g}, max {tr[-1]:.3g}')
+    train_range, _ = time_split(dataset, args.train_fraction)
+    probe = generate_samples(
+        dataset, 2000, args.seed + 7, train_range, source=args.source, distribution=distribution
+    )
+    spread = label_spread(probe, distribution, seed=args.seed)
+    log(
+        f'  Bayes limit of R^2 for these features: {spread["r2_max"]:.3f} (trace), '
+        f'{spread["r2_log_max"]:.3f} (log trace)'
+    )
+    return {'operating_ranges': ranges, 'bayes_limit': spread}
+
+
+def _ablation(args, dataset, distribution, out: Path, log) -> int:
+    import numpy as np
+
+    from dmv_sched.learning.datagen import generate_samples, time_split
+    from dmv_sched.learning.features import get_feature_spec
+    from dmv_sched.learning.train import (
+        TrainConfig,
+        encode_target,
+        evaluate,
+        export_onnx,
+        fit_pipeline,
+        scaled_split,
+        split_indices,
+    )
+
+    sets = [get_feature_spec(s.strip()) for s in args.ablation.split(',') if s.strip()]
+    train_range, eval_range = time_split(dataset, args.train_fraction)
+    log(f'ablation: {", ".join(s.name for s in sets)}; generating the data once')
+    samples = generate_samples(
+        dataset, args.samples, args.seed, train_range, source=args.source, distribution=distribution
+    )
+    held = generate_samples(
+        dataset,
+        args.eval_samples,
+        args.seed + 1,
+        eval_range,
+        source=args.source,
+        distribution=distribution,
+    )
+    s_train, s_dev, s_test = split_indices(len(samples), scaled_split(len(samples)))
+    test = samples.subset(s_test)
+    rows = []
+    for spec in sets:
+        X = samples.features(spec)
+        for k in range(args.ablation_seeds):
+            config = TrainConfig(
+                hidden=args.hidden,
+                learning_rate=args.lr,
+                batch_size=args.batch_size,
+                epochs=args.epochs,
+                target=args.target,
+                seed=args.seed + k,
+            )
+            t = encode_target(config.target, samples.y, X, spec)
+            pipe, history = fit_pipeline(X[s_train], t[s_train], config, X[s_dev], t[s_dev])
+            blob = export_onnx(pipe, spec.n_features)
+            m_test, _ = evaluate(blob, spec, config.target, test)
+            m_held, _ = evaluate(blob, spec, config.target, held)
+            rows.append(
+                {
+                    'features': spec.name,
+                    'seed': config.seed,
+                    'test': m_test,
+                    'disjoint_time': m_held,
+                    'wall_time_s': round(history.wall_time_s, 1),
+                }
+            )
+            log(
+                f'  {spec.name:10s} seed {config.seed}: test R^2 {m_test["r2"]:.4f} '
+                f'(log {m_test["r2_log"]:.4f}) MAPE {m_test["mape_pct"]:.2f} % top-1 '
+                f'{m_test["top1_accuracy"]:.3f} | disjoint R^2 {m_held["r2"]:.4f} '
+                f'(log {m_held["r2_log"]:.4f}) MAPE {m_held["mape_pct"]:.2f} %'
+            )
+    summary = {}
+    keys = ('r2', 'r2_log', 'mape_pct', 'median_ape_pct', 'top1_accuracy', 'regret_pct')
+    for spec in sets:
+        mine = [r for r in rows if r['features'] == spec.name]
+        summary[spec.name] = {
+            split: {key: float(np.mean([r[split][key] for r in mine])) for key in keys}
+            for split in ('test', 'disjoint_time')
+        }
+    print(f'{"features":10s} {"split":13s} ' + ' '.join(f'{k:>14s}' for k in keys))
+    for name, by_split in summary.items():
+        for split, vals in by_split.items():
+            print(f'{name:10s} {split:13s} ' + ' '.join(f'{vals[k]:14.4f}' for k in keys))
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / 'ablation.json'
+    path.write_text(
+        json.dumps(
+            {
+                'target': args.target,
+                'epochs': args.epochs,
+                'samples': args.samples,
+                'seeds': args.ablation_seeds,
+                'mean': summary,
+                'runs': rows,
+            },
+            indent=2,
+        )
+        + '\n',
+        encoding='utf-8',
+    )
+    print(f'wrote {path}')
+    return 0
