@@ -3,9 +3,10 @@
 Run: /tmp/rv/bin/python bench/bench_dmv.py [--quick]
 
 Every figure is the median over many timed blocks (time.perf_counter_ns, after a
-warm-up) of realistic random problems (teammate beliefs with 0.03-1 m position
-sigmas, the UTIAS measurement noise). "Loop" is the naive alternative to the batch
-merit: a Python loop of scalar dmv_update calls (check=False), one per candidate.
+warm-up; the lowest of 3 such medians) of realistic random problems (teammate
+beliefs with 0.03-1 m position sigmas, the UTIAS measurement noise). "Loop" is the
+naive alternative to the batch merit: a Python loop of scalar dmv_update calls
+(check=False), one per candidate.
 """
 
 from __future__ import annotations
@@ -57,17 +58,25 @@ def problems(rng, m):
     return x_i, P_i, X_j, P_j, Z
 
 
+ROUNDS = 3
+
+
 def median_us(fn, blocks, per_block):
-    """Median wall time of one fn() call [us]: blocks of per_block calls, after warm-up."""
+    """Wall time of one fn() call [us]: median over blocks of per_block calls, after a
+    warm-up; the lowest median of ROUNDS rounds (the dev machine is shared, and
+    contention only ever adds time)."""
     for _ in range(max(10, blocks // 10) * per_block):
         fn()
-    times = []
-    for _ in range(blocks):
-        t0 = time.perf_counter_ns()
-        for _ in range(per_block):
-            fn()
-        times.append((time.perf_counter_ns() - t0) / per_block)
-    return statistics.median(times) / 1e3
+    best = math.inf
+    for _ in range(ROUNDS):
+        times = []
+        for _ in range(blocks):
+            t0 = time.perf_counter_ns()
+            for _ in range(per_block):
+                fn()
+            times.append((time.perf_counter_ns() - t0) / per_block)
+        best = min(best, statistics.median(times))
+    return best / 1e3
 
 
 def bench_merit(problem, R, blocks):
@@ -99,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='fewer repeats (smoke run)')
     args = parser.parse_args(argv)
+    global ROUNDS
+    ROUNDS = 1 if args.quick else 3
     blocks = 30 if args.quick else 300
     rng = np.random.default_rng(2024)
     R = MeasurementNoise().R

@@ -27,6 +27,10 @@ noise, is the DMV update (seed paper Eqs. (4)-(6); J. Zhu and S. S. Kia,
     omega* = argmin over [0, 1] of logdet P(omega)                  Eq. (6), omega.py
 
 and det P+ <= det P_i (T-RO 2019, Thm. 3.1: omega = 1 is feasible and gives P_i).
+The theorem bounds the determinant, not the trace: the discount P_i/omega inflates the
+directions the measurement does not see, so trace(P+) can exceed trace(P_i) (about one
+single update in eight on random teammate geometries, by up to ~12%); a scheduler that
+minimizes trace(P+) should compare with trace(P_i) (no update).
 
 How it is computed. With C = P_i H_i^T (3x2) and T = u S(omega) =
 u (B/omega + R) + A, which stays finite and positive definite as omega -> 1::

@@ -366,3 +366,14 @@ def test_batch_merit_drivers_agree_across_the_vector_threshold():
     assert np.array_equal(w_big, np.concatenate([p[1] for p in parts]))
     assert np.allclose(big, np.concatenate([p[0] for p in parts]), rtol=1e-15, atol=0)
     assert (w_big < 1).sum() > m // 4
+
+
+def test_det_always_decreases_but_trace_can_grow():
+    """Thm 3.1 bounds det P+, not trace P+: the discount P_i/omega inflates what z does not see."""
+    grew = 0
+    for seed in range(300):
+        problem = random_problem(seed, log_si=-1.0, log_sj=-1.5, log_sr=-2.0)
+        res = dmv_update(*problem)
+        assert np.linalg.det(res.P) <= np.linalg.det(problem[1]) * (1 + 1e-12)
+        grew += res.trace > np.trace(problem[1])
+    assert 0 < grew < 300
