@@ -56,7 +56,7 @@ def belief_request_bytes() -> int:
     store = _store_with_service()
     T = store.types
     msg = T['dmv_sched_interfaces/msg/GetBeliefRequest'](
-        1, T['builtin_interfaces/msg/Time'](0, 0), 0
+        1, T['builtin_interfaces/msg/Time'](0, 0), 0, False
     )
     return _size('dmv_sched_interfaces/msg/GetBeliefRequest', msg)
 

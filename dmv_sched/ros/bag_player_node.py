@@ -123,6 +123,7 @@ class BagPlayer(Node):
         rate = float(self.params['rate'])
         tick_ns = int(1e9 / self.params['clock_rate'])
         self.wait_for_subscribers()
+        time.sleep(self.params['start_delay'])
         wall0 = time.monotonic()
         lag_max = 0.0
         for _ in range(self.params['loops']):

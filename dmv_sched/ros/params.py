@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from dmv_sched.core.scheduling import SCHEDULER_NAMES
 from dmv_sched.errors import DmvSchedError
 
 
@@ -106,7 +107,7 @@ def robot_ids(value: Any) -> str | None:
     return None
 
 
-SCHEDULERS = ('dnn', 'sg', 'random', 'all', 'metadata', 'optimal', 'none', 'local_exact')
+SCHEDULERS = SCHEDULER_NAMES
 
 AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
@@ -153,8 +154,9 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         'metadata_rate',
-        0.0,
-        'Rate of trace metadata [Hz]; 0: after every propagation.',
+        10.0,
+        'Most metadata broadcasts per second [Hz of message time]; 0: after every event. It '
+        'only matters at measurement times, so a low rate saves DDS traffic.',
         at_least(0.0),
     ),
     ParamSpec(
@@ -227,6 +229,42 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         'init_from_ground_truth',
         True,
         'Initialize the pose from the first ground_truth message (UTIAS replays).',
+    ),
+    ParamSpec(
+        'start_time_ns',
+        0,
+        'Ignore input stamped before this time [ns]; the team runner passes the offline '
+        "engine's start so both runs start alike. 0: start at the first input.",
+        at_least(0),
+    ),
+    ParamSpec(
+        'time_jump_threshold',
+        2.0,
+        'An input this much older than the newest of its topic [s] means time jumped back '
+        '(bag restarted): the agent resets to its prior and says so.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'max_future',
+        10.0,
+        'Teammate metadata or belief requests stamped this much ahead of our own time [s] '
+        'are rejected as bogus.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'belief_wait',
+        0.3,
+        'Retry policy: a teammate that has not processed up to the stamp asked answers '
+        '"not_ready" and is asked again every 10 ms; after this long [s, wall] the request '
+        'allows a prediction from its latest belief. Must be < belief_timeout.',
+        at_least(0.0),
+    ),
+    ParamSpec(
+        'pose_rate',
+        10.0,
+        'Rate of pose [Hz of message time]: at each multiple of 1/pose_rate after '
+        'start_time_ns the latest estimate is published; 0: after every input.',
+        at_least(0.0),
     ),
     ParamSpec(
         'random_seed', 0, 'Seed of the random scheduler (combined with robot_id).', at_least(0)
@@ -316,9 +354,85 @@ PLAYER_PARAMS: tuple[ParamSpec, ...] = (
         'wait_timeout', 30.0, 'Longest wait for subscribers [s]; then play anyway.', at_least(0.0)
     ),
     ParamSpec(
+        'start_delay',
+        0.0,
+        'Wall time to wait after the subscribers are there, before playing [s] (lets '
+        'the nodes discover each other).',
+        at_least(0.0),
+    ),
+    ParamSpec(
         'drain_time',
         1.0,
         'Wall time to stay up after the last message so reliable readers get it [s].',
         at_least(0.0),
     ),
 )
+
+
+EVALUATOR_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        'team',
+        [1, 2, 3, 4, 5],
+        'Robot ids whose pose, ground truth and schedule are read.',
+        robot_ids,
+    ),
+    ParamSpec('output', '', 'Write the final report (JSON) here at shutdown; empty: do not.'),
+    ParamSpec(
+        'start_time_ns',
+        0,
+        'Origin of the metrics grid [ns] (the team runner passes the engine start); '
+        "0: the first pose's stamp.",
+        at_least(0),
+    ),
+    ParamSpec(
+        'record_period',
+        0.1,
+        'Grid period of the accuracy metrics [s of message time].',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'report_period',
+        5.0,
+        'Wall-time period of the live report in the log [s].',
+        at_least(0.0, strict=True),
+    ),
+)
+
+
+def params_yaml(specs: Sequence[ParamSpec], header: Sequence[str], extra: str = '') -> str:
+    """A ROS 2 params file holding every parameter's default, its description as a comment."""
+    import json
+
+    lines = [f'# {h}' if h else '#' for h in header]
+    lines += ['/**:', '  ros__parameters:']
+    for spec in specs:
+        lines.append(f'    # {spec.description}')
+        v = spec.default
+        if isinstance(v, bool):
+            text = 'true' if v else 'false'
+        elif isinstance(v, str):
+            text = json.dumps(v)
+        elif isinstance(v, list):
+            text = '[' + ', '.join(json.dumps(x) for x in v) + ']'
+        else:
+            text = repr(v)
+        lines.append(f'    {spec.name}: {text}')
+    return '\n'.join(lines) + '\n' + extra
+
+
+AGENT_YAML_HEADER = (
+    'Parameters of the dmv_sched agent (one per robot, namespace /robotN), with their',
+    'defaults. Generated from dmv_sched/ros/params.py (test_config_matches_params checks it).',
+    'Load: ros2 run dmv_sched agent --ros-args -r __ns:=/robot1 --params-file agent.yaml',
+    "Units SI (m, s, rad), frames REP-105 (map). '/**' applies to every agent.",
+)
+AGENT_YAML_EXTRA = (
+    '\n# Per-robot settings, e.g. absolute aiding (landmarks) for robots 1 and 2 only:\n'
+    '/robot1/agent:\n  ros__parameters:\n    use_landmarks: true\n'
+    '/robot2/agent:\n  ros__parameters:\n    use_landmarks: true\n'
+)
+
+
+def agent_yaml() -> str:
+    """The text of config/agent.yaml."""
+    return params_yaml(AGENT_PARAMS, AGENT_YAML_HEADER, AGENT_YAML_EXTRA)

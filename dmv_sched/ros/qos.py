@@ -49,6 +49,11 @@ def _duration(t) -> Duration | None:
     return Duration(seconds=sec, nanoseconds=nsec)
 
 
+def _value(policy) -> int:
+    """The rmw number of a rosbags policy enum (or of a plain int)."""
+    return int(getattr(policy, 'value', policy))
+
+
 def qos_from_bag(profiles, default: QoSProfile = STREAM_QOS) -> QoSProfile:
     """The QoS to publish a bag connection with: its first offered profile, else default.
 
@@ -58,18 +63,18 @@ def qos_from_bag(profiles, default: QoSProfile = STREAM_QOS) -> QoSProfile:
     if not profiles:
         return default
     p = profiles[0]
+    history, reliability = _value(p.history), _value(p.reliability)
+    durability, liveliness = _value(p.durability), _value(p.liveliness)
     kwargs = {
-        'history': HistoryPolicy(int(p.history)) if int(p.history) in (1, 2) else default.history,
+        'history': HistoryPolicy(history) if history in (1, 2) else default.history,
         'depth': max(int(p.depth), default.depth),
-        'reliability': ReliabilityPolicy(int(p.reliability))
-        if int(p.reliability) in (1, 2)
+        'reliability': ReliabilityPolicy(reliability)
+        if reliability in (1, 2)
         else default.reliability,
-        'durability': DurabilityPolicy(int(p.durability))
-        if int(p.durability) in (1, 2)
-        else default.durability,
+        'durability': DurabilityPolicy(durability) if durability in (1, 2) else default.durability,
     }
-    if int(p.liveliness) in (1, 3):
-        kwargs['liveliness'] = LivelinessPolicy(int(p.liveliness))
+    if liveliness in (1, 3):
+        kwargs['liveliness'] = LivelinessPolicy(liveliness)
     for name in ('deadline', 'lifespan', 'liveliness_lease_duration'):
         d = _duration(getattr(p, name))
         if d is not None:

@@ -1,0 +1,72 @@
+# Parameters of the dmv_sched agent (one per robot, namespace /robotN), with their
+# defaults. Generated from dmv_sched/ros/params.py (test_config_matches_params checks it).
+# Load: ros2 run dmv_sched agent --ros-args -r __ns:=/robot1 --params-file agent.yaml
+# Units SI (m, s, rad), frames REP-105 (map). '/**' applies to every agent.
+/**:
+  ros__parameters:
+    # Id of this robot (1-based, as in UTIAS). 0: take N from the node namespace /robotN.
+    robot_id: 0
+    # Robot ids of the team; metadata and beliefs from other ids are rejected.
+    team: [1, 2, 3, 4, 5]
+    # Measurement scheduler: dnn, sg, local_exact, metadata, random, optimal, all, none.
+    scheduler: "dnn"
+    # Budget q: teammate measurements processed per measurement step (>= 1).
+    max_measurements: 2
+    # ONNX surrogate for the dnn scheduler; empty: the model shipped in share/dmv_sched/models.
+    model_path: ""
+    # Metadata broadcast on trace: "trace" (the paper's scalar trace(P-)) or "position_cov" (the 3 unique entries of the 2x2 position covariance).
+    metadata_variant: "trace"
+    # Form of belief responses asked for: "full" (x, y, yaw, 3x3) or "compact" (x, y, 2x2).
+    belief_form: "full"
+    # Most metadata broadcasts per second [Hz of message time]; 0: after every event. It only matters at measurement times, so a low rate saves DDS traffic.
+    metadata_rate: 10.0
+    # Teammate metadata older than this [s] makes the teammate unavailable.
+    metadata_max_age: 1.0
+    # Timeout of one GetBelief request [s]; on timeout the next best teammate is tried.
+    belief_timeout: 0.5
+    # Length of the own-belief history kept to answer GetBelief for past stamps [s].
+    belief_history: 5.0
+    # Odometry linear-velocity noise: sigma_v = alpha_v * |v| [m/s per m/s].
+    alpha_v: 2.253
+    # Floor of sigma_v [m/s].
+    sigma_v_min: 0.0
+    # Odometry angular-velocity noise sigma_w [rad/s].
+    sigma_w: 0.587
+    # Range noise sigma [m] used when a measurement carries no covariance.
+    sigma_range: 0.147
+    # Bearing noise sigma [rad] used when a measurement carries no covariance.
+    sigma_bearing: 0.1
+    # Chi-square innovation gate (2 dof) probability; 0 disables gating.
+    gate_probability: 0.997
+    # Fuse measurements of the static landmarks (absolute aiding) from /landmarks.
+    use_landmarks: false
+    # Prior pose [x m, y m, yaw rad] in map, used unless init_from_ground_truth.
+    initial_pose: [0.0, 0.0, 0.0]
+    # Diagonal of the prior covariance [m^2, m^2, rad^2]; also the prior after a reset.
+    initial_covariance: [0.01, 0.01, 0.01]
+    # Initialize the pose from the first ground_truth message (UTIAS replays).
+    init_from_ground_truth: true
+    # Ignore input stamped before this time [ns]; the team runner passes the offline engine's start so both runs start alike. 0: start at the first input.
+    start_time_ns: 0
+    # An input this much older than the newest of its topic [s] means time jumped back (bag restarted): the agent resets to its prior and says so.
+    time_jump_threshold: 2.0
+    # Teammate metadata or belief requests stamped this much ahead of our own time [s] are rejected as bogus.
+    max_future: 10.0
+    # A GetBelief for a stamp we have not processed yet waits this long [s, wall] for us to catch up, then answers with a prediction. Must be < belief_timeout.
+    belief_wait: 0.3
+    # Rate of pose [Hz of message time]: at each multiple of 1/pose_rate after start_time_ns the latest estimate is published; 0: after every input.
+    pose_rate: 10.0
+    # Seed of the random scheduler (combined with robot_id).
+    random_seed: 0
+    # World frame of the published pose (REP-105).
+    frame_id: "map"
+    # Period of /diagnostics status [s].
+    diagnostics_period: 1.0
+
+# Per-robot settings, e.g. absolute aiding (landmarks) for robots 1 and 2 only:
+/robot1/agent:
+  ros__parameters:
+    use_landmarks: true
+/robot2/agent:
+  ros__parameters:
+    use_landmarks: true

@@ -1,0 +1,514 @@
+"""``dmv-sched team``: the whole system over DDS, as separate processes.
+
+Starts the evaluator, one ``agent`` process per robot (namespace ``/robotN``)
+and the ``bag_player``, all from the install layout ``ros2 run`` uses
+(``PREFIX/lib/dmv_sched/<exe>``), waits for the player to finish, stops
+everything with SIGINT (SIGKILL after a grace period), and prints the
+evaluator's report; ``--compare`` also runs the offline engine on the same bag
+with the same settings and prints both side by side.
+
+Without ``--bag`` it builds (once, cached) the embedded default: UTIAS MRCLAM
+Dataset 6, the paper's scenario (synthetic inter-robot measurements at 1 Hz,
+every teammate a candidate), over the window given by ``--start``/``--duration``.
+
+DDS isolation: unless set, ``ROS_DOMAIN_ID`` is chosen from the process id and
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` is LOCALHOST.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from dmv_sched.errors import DmvSchedError
+
+
+class TeamError(DmvSchedError):
+    """The team run could not be set up or did not complete."""
+
+
+def add_parser(subparsers, name: str, help_text: str):
+    """Add ``dmv-sched team``."""
+    p = subparsers.add_parser(
+        name,
+        help=help_text,
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        '--bag',
+        help='rosbag2 bag to play (default: the embedded Dataset 6, '
+        'paper scenario, built once and cached)',
+    )
+    p.add_argument(
+        '--scenario',
+        choices=('paper', 'real'),
+        default='paper',
+        help='without --bag: synthetic 1 Hz inter-robot measurements (paper) or '
+        'the real sparse ones (default: paper)',
+    )
+    p.add_argument(
+        '--start',
+        type=float,
+        default=630.0,
+        help='without --bag: window start [s after the dataset start] (default 630, '
+        'the part of Dataset 6 not used to train the shipped surrogate)',
+    )
+    p.add_argument(
+        '--duration',
+        type=float,
+        default=120.0,
+        help='without --bag: window length [s] (default 120)',
+    )
+    p.add_argument('--seed', type=int, default=1, help='synthetic-measurement seed (default 1)')
+    p.add_argument('--scheduler', default='dnn', help='scheduler of every agent (default dnn)')
+    p.add_argument('--q', type=int, default=2, help='measurements per step (default 2)')
+    p.add_argument('--rate', type=float, default=5.0, help='replay rate (default 5x real time)')
+    p.add_argument(
+        '--landmarks-for',
+        default='1,2',
+        help='robots with absolute (landmark) aiding, comma-separated; "" for none (default 1,2)',
+    )
+    p.add_argument('--metadata-variant', default='trace', choices=('trace', 'position_cov'))
+    p.add_argument('--belief-form', default='full', choices=('full', 'compact'))
+    p.add_argument(
+        '--metadata-rate',
+        type=float,
+        default=10.0,
+        help='metadata broadcasts per second of message time (default 10)',
+    )
+    p.add_argument('--belief-timeout', type=float, default=0.5, help='GetBelief timeout [s]')
+    p.add_argument(
+        '--params-file', help='agent params file (default: config/agent.yaml of the package)'
+    )
+    p.add_argument('--json', help='write the report here')
+    p.add_argument(
+        '--compare',
+        action='store_true',
+        help='also run the offline engine on the same bag and report both',
+    )
+    p.add_argument(
+        '--kill',
+        default='',
+        metavar='ROBOT@S',
+        help='fault injection: SIGKILL agent ROBOT S wall seconds into the replay',
+    )
+    p.add_argument(
+        '--restart',
+        type=float,
+        default=None,
+        metavar='S',
+        help='with --kill: restart the killed agent S wall seconds after the kill',
+    )
+    p.add_argument('--log-dir', help="keep every process's output here")
+    return p
+
+
+def package_prefix() -> Path:
+    """The install prefix of dmv_sched in the ament index (what ``ros2 run`` uses)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        return Path(get_package_prefix('dmv_sched'))
+    except PackageNotFoundError as err:
+        raise TeamError(
+            'dmv_sched is not in the ament index (AMENT_PREFIX_PATH); run scripts/setup.sh, '
+            'or source install/setup.bash after colcon build'
+        ) from err
+
+
+def executable(name: str) -> Path:
+    """PREFIX/lib/dmv_sched/NAME, checked."""
+    exe = package_prefix() / 'lib' / 'dmv_sched' / name
+    if not os.access(exe, os.X_OK):
+        raise TeamError(f'{exe} is missing or not executable; rebuild the package')
+    return exe
+
+
+def default_params_file() -> Path:
+    """config/agent.yaml from the package share (or the source tree)."""
+    share = package_prefix() / 'share' / 'dmv_sched' / 'config' / 'agent.yaml'
+    if share.is_file():
+        return share
+    src = Path(__file__).resolve().parents[2] / 'config' / 'agent.yaml'
+    if src.is_file():
+        return src
+    raise TeamError(f'no agent params file at {share} or {src}')
+
+
+def cache_dir() -> Path:
+    """Where built bags are cached."""
+    from dmv_sched.io.embedded import cache_root
+
+    return cache_root() / 'bags'
+
+
+def default_bag(scenario: str, start: float, duration: float, seed: int) -> Path:
+    """Build (once) the embedded Dataset 6 bag of ``scenario`` over the window."""
+    from dmv_sched.io.bag import write_bag
+    from dmv_sched.io.embedded import archive_sha256
+    from dmv_sched.io.synthetic import synthesize_measurements
+    from dmv_sched.io.utias import load_default_dataset
+
+    key = hashlib.sha256(
+        f'{archive_sha256()}|{scenario}|{start}|{duration}|{seed}|v1'.encode()
+    ).hexdigest()[:16]
+    path = cache_dir() / f'mrclam6_{scenario}_{key}'
+    if (path / 'metadata.yaml').is_file():
+        return path
+    ds = load_default_dataset().slice(start, duration)
+    if scenario == 'paper':
+        ds = synthesize_measurements(ds, 1.0, seed=seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix='.building-'))
+    write_bag(ds, tmp / 'bag', custom_data={'dmv_sched.team_scenario': scenario})
+    os.replace(tmp / 'bag', path)
+    tmp.rmdir()
+    return path
+
+
+def ros_env() -> dict[str, str]:
+    """Environment for the processes: isolated DDS domain unless the caller set one."""
+    env = os.environ.copy()
+    env.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+class Team:
+    """The processes of one run; ``stop()`` ends all of them, also on errors."""
+
+    def __init__(self, log_dir: Path) -> None:
+        """Logs go to ``log_dir``."""
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.env = ros_env()
+
+    def start(self, name: str, args: list[str]) -> subprocess.Popen:
+        """Start one process in its own group, output to ``log_dir/name.log``."""
+        log = open(self.log_dir / f'{name}.log', 'w')  # noqa: SIM115 - closed with the process
+        proc = subprocess.Popen(
+            [str(a) for a in args],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=self.env,
+            start_new_session=True,
+        )
+        proc._log = log  # type: ignore[attr-defined]
+        self.procs[name] = proc
+        return proc
+
+    def signal(self, name: str, sig: int) -> None:
+        """Send ``sig`` to the process group of ``name``."""
+        proc = self.procs.get(name)
+        if proc is not None and proc.poll() is None:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, names=None, grace_s: float = 10.0) -> None:
+        """SIGINT, then SIGKILL after ``grace_s``."""
+        names = list(self.procs) if names is None else names
+        for n in names:
+            self.signal(n, signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for n in names:
+            proc = self.procs[n]
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self.signal(n, signal.SIGKILL)
+                proc.wait()
+            proc._log.close()  # type: ignore[attr-defined]
+
+    def output(self, name: str) -> str:
+        """What a process printed."""
+        return (self.log_dir / f'{name}.log').read_text(errors='replace')
+
+
+def _last_json(text: str, key: str) -> dict | None:
+    for line in reversed(text.splitlines()):
+        line = line.strip()
+        if line.startswith('{') and f'"{key}"' in line:
+            try:
+                return json.loads(line)[key]
+            except (json.JSONDecodeError, KeyError):
+                continue
+    return None
+
+
+def run_team_over_dds(args) -> dict:
+    """Run the team; returns the report dict (evaluator, player, settings)."""
+    from dmv_sched.evaluation.engine import start_time
+    from dmv_sched.io.bag import read_bag
+
+    if args.q < 1:
+        raise TeamError(f'--q must be >= 1; got {args.q}')
+    if args.rate <= 0:
+        raise TeamError(f'--rate must be > 0; got {args.rate}')
+    from dmv_sched.core.scheduling import SCHEDULER_NAMES
+
+    if args.scheduler not in SCHEDULER_NAMES:
+        raise TeamError(
+            f'unknown scheduler {args.scheduler!r}; choose from {", ".join(SCHEDULER_NAMES)}'
+        )
+    bag = (
+        Path(args.bag)
+        if args.bag
+        else default_bag(args.scenario, args.start, args.duration, args.seed)
+    )
+    dataset = read_bag(bag)
+    robots = dataset.robot_ids
+    t_start = start_time(dataset)
+    landmarks_for = [int(v) for v in args.landmarks_for.split(',') if v.strip()]
+    params_file = Path(args.params_file) if args.params_file else default_params_file()
+    log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='dmv-team-'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    team = Team(log_dir)
+    report_path = log_dir / 'evaluator.json'
+    team_list = '[' + ','.join(str(r) for r in robots) + ']'
+    killed_at = restarted_at = None
+    try:
+        team.start(
+            'evaluator',
+            [
+                executable('evaluator'),
+                '--ros-args',
+                '-p',
+                'use_sim_time:=true',
+                '-p',
+                f'team:={team_list}',
+                '-p',
+                f'output:={report_path}',
+                '-p',
+                f'start_time_ns:={t_start}',
+            ],
+        )
+
+        def agent_args(r: int) -> list:
+            return [
+                executable('agent'),
+                '--ros-args',
+                '-r',
+                f'__ns:=/robot{r}',
+                '--params-file',
+                params_file,
+                '-p',
+                'use_sim_time:=true',
+                '-p',
+                f'robot_id:={r}',
+                '-p',
+                f'team:={team_list}',
+                '-p',
+                f'scheduler:={args.scheduler}',
+                '-p',
+                f'max_measurements:={args.q}',
+                '-p',
+                f'use_landmarks:={"true" if r in landmarks_for else "false"}',
+                '-p',
+                f'metadata_variant:={args.metadata_variant}',
+                '-p',
+                f'belief_form:={args.belief_form}',
+                '-p',
+                f'metadata_rate:={args.metadata_rate}',
+                '-p',
+                f'belief_timeout:={args.belief_timeout}',
+                '-p',
+                f'start_time_ns:={t_start}',
+                '-p',
+                'random_seed:=0',
+            ]
+
+        for r in robots:
+            team.start(f'agent{r}', agent_args(r))
+        topics = [
+            f'/robot{r}/{t}' for r in robots for t in ('odom_input', 'measurements', 'ground_truth')
+        ]
+        if landmarks_for:
+            topics.append('/landmarks')
+        topic_list = '[' + ','.join(f'"{t}"' for t in topics) + ']'
+        wall0 = time.monotonic()
+        player = team.start(
+            'bag_player',
+            [
+                executable('bag_player'),
+                '--ros-args',
+                '-p',
+                f'bag:={bag}',
+                '-p',
+                f'rate:={args.rate}',
+                '-p',
+                f'topics:={topic_list}',
+                '-p',
+                'wait_subscribers:=1',
+                '-p',
+                'wait_timeout:=60.0',
+                '-p',
+                'start_delay:=3.0',
+                '-p',
+                'drain_time:=1.0',
+            ],
+        )
+        expected = dataset.duration_s() / args.rate + 90.0
+        kill_robot, kill_after = _parse_kill(args.kill, robots)
+        while player.poll() is None:
+            if time.monotonic() - wall0 > expected:
+                raise TeamError(
+                    f'the bag player did not finish within {expected:.0f} s; logs in {log_dir}'
+                )
+            for name, proc in team.procs.items():
+                if (
+                    name.startswith('agent')
+                    and proc.poll() not in (None, 0, -9)
+                    and name != f'agent{kill_robot}'
+                ):
+                    raise TeamError(
+                        f'{name} exited with {proc.returncode}:\n' + team.output(name)[-3000:]
+                    )
+            now = time.monotonic() - wall0
+            if kill_robot and killed_at is None and now >= kill_after:
+                team.signal(f'agent{kill_robot}', signal.SIGKILL)
+                killed_at = now
+            if (
+                kill_robot
+                and killed_at is not None
+                and restarted_at is None
+                and args.restart is not None
+                and now >= killed_at + args.restart
+            ):
+                team.procs[f'agent{kill_robot}'].wait()
+                team.start(f'agent{kill_robot}_restarted', agent_args(kill_robot))
+                restarted_at = now
+            time.sleep(0.1)
+        if player.returncode != 0:
+            raise TeamError(
+                f'bag_player failed ({player.returncode}):\n' + team.output('bag_player')[-3000:]
+            )
+        time.sleep(1.0)
+        team.stop()
+        evaluation = None
+        if report_path.is_file():
+            evaluation = _last_json(report_path.read_text(), 'evaluator')
+        if evaluation is None:
+            raise TeamError('the evaluator wrote no report:\n' + team.output('evaluator')[-3000:])
+        player_summary = _last_json(team.output('bag_player'), 'bag_player')
+    finally:
+        team.stop(grace_s=5.0)
+    return {
+        'bag': str(bag),
+        'settings': {
+            'scheduler': args.scheduler,
+            'q': args.q,
+            'rate': args.rate,
+            'landmarks_for': landmarks_for,
+            'metadata_variant': args.metadata_variant,
+            'belief_form': args.belief_form,
+            'metadata_rate': args.metadata_rate,
+            'belief_timeout': args.belief_timeout,
+            'start_time_ns': t_start,
+            'ros_domain_id': team.env['ROS_DOMAIN_ID'],
+        },
+        'ros': evaluation,
+        'player': player_summary,
+        'faults': {
+            'killed_robot': kill_robot,
+            'killed_at_wall_s': killed_at,
+            'restarted_at_wall_s': restarted_at,
+        },
+        'log_dir': str(log_dir),
+        '_dataset': dataset,
+    }
+
+
+def _parse_kill(text: str, robots) -> tuple[int | None, float]:
+    if not text:
+        return None, 0.0
+    try:
+        robot, after = text.split('@')
+        robot_id, seconds = int(robot), float(after)
+    except ValueError as err:
+        raise TeamError(f'--kill {text!r}: expected ROBOT@SECONDS, e.g. 3@20') from err
+    if robot_id not in robots:
+        raise TeamError(f'--kill names robot {robot_id}; robots are {list(robots)}')
+    return robot_id, seconds
+
+
+def offline_reference(dataset, args) -> dict:
+    """The offline engine on the same data and settings (summary dict)."""
+    from dmv_sched.evaluation.engine import EngineConfig, run_team
+
+    cfg = EngineConfig(
+        scheduler=args.scheduler,
+        q=args.q,
+        seed=0,
+        landmarks_for=tuple(int(v) for v in args.landmarks_for.split(',') if v.strip()),
+        metadata_variant=args.metadata_variant,
+        belief_form=args.belief_form,
+        metadata_period_ns=int(1e9 / args.metadata_rate) if args.metadata_rate > 0 else 0,
+        oracle=False,
+    )
+    return run_team(dataset, cfg).summary()
+
+
+KEYS = (
+    'rmse_position_m',
+    'rmse_heading_rad',
+    'nees_in_band',
+    'decisions',
+    'payload_floats_per_step',
+    'bytes_per_step',
+    'belief_requests_per_step',
+    'failed_requests',
+    'sched_cpu_us_per_decision',
+)
+
+
+def run(args) -> int:
+    """Run ``dmv-sched team``."""
+    result = run_team_over_dds(args)
+    dataset = result.pop('_dataset')
+    ros = result['ros']
+    if args.compare:
+        result['offline'] = off = offline_reference(dataset, args)
+        rm_ros, rm_off = ros.get('rmse_position_m'), off.get('rmse_position_m')
+        if rm_ros and rm_off:
+            result['rmse_relative_difference'] = abs(rm_ros - rm_off) / rm_off
+    print(
+        f'team run over DDS: {args.scheduler}, q={args.q}, rate {args.rate}x, bag {result["bag"]}'
+    )
+    header = f'{"figure":28s} {"ROS 2 (DDS)":>14s}' + (f' {"offline":>14s}' if args.compare else '')
+    print(header)
+    for k in KEYS:
+        a = ros.get(k)
+        line = f'{k:28s} {_fmt(a):>14s}'
+        if args.compare:
+            line += f' {_fmt(result["offline"].get(k)):>14s}'
+        print(line)
+    if 'rmse_relative_difference' in result:
+        print(
+            'position RMSE difference ROS vs offline: '
+            f'{100 * result["rmse_relative_difference"]:.2f} %'
+        )
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2, default=float) + '\n')
+        print(f'report written to {args.json}')
+    return 0
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return '-'
+    if isinstance(v, float):
+        return f'{v:.4g}'
+    return str(v)

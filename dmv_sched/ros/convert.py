@@ -1,0 +1,229 @@
+"""Conversions between ROS messages and the core's plain types, with validation.
+
+Everything that arrives from the network is checked here before it reaches the
+core: a bad message raises :class:`Rejected` with a short machine-readable
+``reason`` (the diagnostics counter key) and a human-readable detail naming the
+field and value. Nodes count and log rejections; they never crash on them.
+
+Frames and units (REP-103/105): poses in ``map``, metres and radians; the 3x3
+(x, y, yaw) covariance maps into the 6x6 (x, y, z, roll, pitch, yaw) covariance
+of ``geometry_msgs/PoseWithCovariance`` at rows/columns 0, 1, 5; z, roll and
+pitch are unknown to a planar filter and get a large variance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dmv_sched.core.agent import COMPACT, FULL, Metadata, RelativeMeasurement
+from dmv_sched.core.belief import Belief
+from dmv_sched.errors import DmvSchedError
+
+#: 6x6 indices of x, y, yaw in a PoseWithCovariance covariance.
+POSE6_INDEX = (0, 1, 5)
+#: Variance reported for the unestimated z [m^2], roll and pitch [rad^2].
+UNKNOWN_VARIANCE = 1e6
+
+
+class Rejected(DmvSchedError):  # noqa: N818 - it is a verdict, not only an error
+    """A message that must not reach the estimator; ``reason`` is the counter key."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        """Store the counter key and the detail."""
+        super().__init__(detail)
+        self.reason = reason
+
+
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time -> int nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def set_stamp(stamp, t_ns: int) -> None:
+    """Write int nanoseconds into a builtin_interfaces/Time."""
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+
+
+def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """Rotation about z by ``yaw`` as (x, y, z, w)."""
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw [rad] of a quaternion (rotation about z; roll and pitch ignored)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _spd(P: np.ndarray) -> bool:
+    if not np.all(np.isfinite(P)) or not np.allclose(P, P.T, rtol=1e-9, atol=1e-12):
+        return False
+    try:
+        np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+# -- poses ----------------------------------------------------------------------------
+def fill_pose_with_covariance(msg, belief: Belief) -> None:
+    """Write a belief into a PoseWithCovariance (pose + 6x6 covariance)."""
+    x, y, yaw = (float(v) for v in belief.x)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, 0.0
+    qx, qy, qz, qw = yaw_to_quaternion(yaw)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = qx, qy, qz, qw
+    cov = np.zeros((6, 6))
+    cov[2, 2] = cov[3, 3] = cov[4, 4] = UNKNOWN_VARIANCE
+    idx = POSE6_INDEX
+    cov[np.ix_(idx, idx)] = belief.P
+    msg.covariance = cov.ravel().tolist()
+
+
+def belief_from_pose_with_covariance(msg, t_ns: int) -> Belief:
+    """Read a PoseWithCovariance back into a Belief (validated)."""
+    p, o = msg.pose.position, msg.pose.orientation
+    cov = np.asarray(msg.covariance, dtype=float).reshape(6, 6)
+    P = cov[np.ix_(POSE6_INDEX, POSE6_INDEX)]
+    x = np.array([p.x, p.y, quaternion_to_yaw(o.x, o.y, o.z, o.w)])
+    if not np.all(np.isfinite(x)) or not _spd(P):
+        raise Rejected('bad_pose', f'pose {x.tolist()} / covariance {P.tolist()} is not valid')
+    return Belief(x, P, int(t_ns))
+
+
+# -- measurements --------------------------------------------------------------------
+def measurements_from_msg(msg, robot_id: int, default_R: np.ndarray) -> tuple[int, list, dict]:
+    """RelativeMeasurementArray -> (stamp ns, [RelativeMeasurement], rejected counts).
+
+    The array's observer must be this robot. An element with a non-finite or
+    non-positive range, a non-finite bearing or a different observer is dropped and
+    counted; a covariance that is all zeros means "use the default R"; one that is
+    not symmetric positive definite drops the element.
+    """
+    if msg.observer_id != robot_id:
+        raise Rejected(
+            'wrong_observer',
+            f"measurements of observer {msg.observer_id} on robot {robot_id}'s topic",
+        )
+    t = stamp_ns(msg.header.stamp)
+    out = []
+    bad: dict[str, int] = {}
+    for m in msg.measurements:
+        r, b = float(m.range), float(m.bearing)
+        if m.observer_id != robot_id:
+            bad['wrong_observer'] = bad.get('wrong_observer', 0) + 1
+            continue
+        if not (math.isfinite(r) and r > 0.0 and math.isfinite(b)):
+            bad['bad_measurement'] = bad.get('bad_measurement', 0) + 1
+            continue
+        R = np.asarray(m.covariance, dtype=float).reshape(2, 2)
+        if not np.any(R):
+            R = default_R
+        elif not _spd(R):
+            bad['bad_measurement_covariance'] = bad.get('bad_measurement_covariance', 0) + 1
+            continue
+        b = math.remainder(b, 2.0 * math.pi)
+        out.append(RelativeMeasurement(int(m.target_id), np.array([r, b]), R))
+    return t, out, bad
+
+
+# -- metadata -------------------------------------------------------------------------
+def metadata_to_msg(msg, md: Metadata, variant: str, frame_id: str) -> None:
+    """Fill a TraceMetadata message from core metadata in ``variant``."""
+    set_stamp(msg.header.stamp, md.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.agent_id = md.agent_id
+    msg.trace = float(md.trace)
+    msg.variant = variant
+    msg.position_cov = list(md.position_cov) if variant == 'position_cov' else []
+
+
+def metadata_from_msg(msg, team: tuple[int, ...], self_id: int, variant: str) -> Metadata:
+    """Validate a teammate's TraceMetadata; Rejected names what is wrong."""
+    j = int(msg.agent_id)
+    if j == self_id:
+        raise Rejected('metadata_self', f'metadata with our own id {j}')
+    if j not in team:
+        raise Rejected('metadata_foreign_id', f'metadata from id {j}, not in team {list(team)}')
+    tr = float(msg.trace)
+    if not math.isfinite(tr) or tr <= 0.0 or tr > 1e6:
+        raise Rejected('metadata_bad_trace', f'robot {j}: trace {tr!r} is not in (0, 1e6]')
+    if msg.variant != variant:
+        raise Rejected(
+            'metadata_wrong_variant',
+            f'robot {j} sends metadata variant {msg.variant!r}; this team uses {variant!r}',
+        )
+    pc = None
+    if variant == 'position_cov':
+        vals = [float(v) for v in msg.position_cov]
+        if len(vals) != 3 or not _spd(np.array([[vals[0], vals[1]], [vals[1], vals[2]]])):
+            raise Rejected(
+                'metadata_bad_position_cov',
+                f'robot {j}: position_cov {vals!r} is not an SPD [Pxx, Pxy, Pyy]',
+            )
+        pc = (vals[0], vals[1], vals[2])
+    return Metadata(j, stamp_ns(msg.header.stamp), tr, pc)
+
+
+# -- beliefs -------------------------------------------------------------------------------
+def belief_to_msg(msg, agent_id: int, belief: Belief, form: str) -> None:
+    """Fill a Belief message in ``form`` ('full': 3 + 9 numbers; 'compact': 2 + 3)."""
+    msg.agent_id = agent_id
+    set_stamp(msg.stamp, belief.stamp_ns)
+    if form == FULL:
+        msg.form = 0
+        msg.state = [float(v) for v in belief.x]
+        msg.covariance = [float(v) for v in belief.P.ravel()]
+    else:
+        msg.form = 1
+        msg.state = [float(belief.x[0]), float(belief.x[1])]
+        P = belief.P
+        msg.covariance = [float(P[0, 0]), float(P[0, 1]), float(P[1, 1])]
+
+
+def belief_from_msg(msg, expected_id: int, expected_stamp_ns: int, form: str) -> Belief:
+    """Validate a teammate's Belief and rebuild it (compact: placeholder heading).
+
+    The compact form carries only what a range-bearing DMV update reads, so the
+    placeholder heading (0 rad, variance 1 rad^2) changes no estimate.
+    """
+    if int(msg.agent_id) != expected_id:
+        raise Rejected('belief_wrong_id', f'belief of id {msg.agent_id}, asked {expected_id}')
+    t = stamp_ns(msg.stamp)
+    if t != expected_stamp_ns:
+        raise Rejected(
+            'belief_wrong_stamp',
+            f'robot {expected_id}: belief at {t} ns, asked for {expected_stamp_ns} ns',
+        )
+    state = np.asarray(msg.state, dtype=float)
+    cov = np.asarray(msg.covariance, dtype=float)
+    if form == FULL:
+        if msg.form != 0 or state.shape != (3,) or cov.shape != (9,):
+            raise Rejected(
+                'belief_bad_shape',
+                f'robot {expected_id}: not a full belief '
+                f'(form {msg.form}, {state.size} + {cov.size} numbers)',
+            )
+        P = cov.reshape(3, 3)
+        x = state
+    else:
+        if msg.form != 1 or state.shape != (2,) or cov.shape != (3,):
+            raise Rejected(
+                'belief_bad_shape',
+                f'robot {expected_id}: not a compact belief '
+                f'(form {msg.form}, {state.size} + {cov.size} numbers)',
+            )
+        P = np.array([[cov[0], cov[1], 0.0], [cov[1], cov[2], 0.0], [0.0, 0.0, 1.0]])
+        x = np.array([state[0], state[1], 0.0])
+    if not np.all(np.isfinite(x)):
+        raise Rejected('belief_not_finite', f'robot {expected_id}: state {state.tolist()}')
+    if not _spd(P):
+        raise Rejected(
+            'belief_not_pd',
+            f'robot {expected_id}: covariance {cov.tolist()} is not symmetric positive definite',
+        )
+    return Belief(x, P, t)
+
+
+__all__ = ['COMPACT', 'FULL', 'Rejected']

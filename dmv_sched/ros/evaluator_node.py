@@ -1,0 +1,223 @@
+"""The ``evaluator`` executable: live and final accuracy, consistency and communication.
+
+Subscribes to every robot's ``pose`` (PoseWithCovarianceStamped), ``ground_truth``
+(PoseStamped) and ``schedule`` (ScheduleDecision). The metrics are computed by
+the same functions as the offline engine's (:mod:`dmv_sched.evaluation.metrics`,
+:func:`dmv_sched.evaluation.engine.summarize_decisions`): position and heading
+RMSE, 3-DOF NEES and its fraction inside the 95% band, and per decision the
+payload numbers/bytes, belief requests, failures and scheduling CPU. A live line
+goes to the log every ``report_period``; at shutdown (SIGINT) the full report is
+printed as one JSON line and written to ``output``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections import Counter
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from dmv_sched.errors import DmvSchedError
+from dmv_sched.evaluation.engine import Decision, summarize_decisions
+from dmv_sched.evaluation.metrics import TrackRecorder, team_metrics
+from dmv_sched.io.utias import RobotData
+from dmv_sched.ros import convert
+from dmv_sched.ros.agent_node import INPUT_QOS
+from dmv_sched.ros.params import EVALUATOR_PARAMS, format_help, validate, wants_help
+from dmv_sched_interfaces.msg import ScheduleDecision
+
+SUMMARY = "Scores every robot's pose against ground truth (RMSE, NEES) and sums communication."
+
+
+class EvaluatorNode(Node):
+    """Collects poses, ground truth and decisions; reports metrics."""
+
+    def __init__(self) -> None:
+        """Declare parameters and subscribe to every robot's topics."""
+        super().__init__('evaluator')
+        for spec in EVALUATOR_PARAMS:
+            self.declare_parameter(
+                spec.name, spec.default, ParameterDescriptor(description=spec.description)
+            )
+        p = {s.name: self.get_parameter(s.name).value for s in EVALUATOR_PARAMS}
+        validate(EVALUATOR_PARAMS, p, node='evaluator')
+        self.p = p
+        self.team = tuple(int(v) for v in p['team'])
+        self.recorders: dict[int, TrackRecorder] = {}
+        self.gt: dict[int, list[tuple[int, float, float, float]]] = {r: [] for r in self.team}
+        self.decisions: list[Decision] = []
+        self.step_wall_ms: list[float] = []
+        self.counters: Counter[str] = Counter()
+        self.last_stamp = 0
+        self.first_stamp = 0
+        for r in self.team:
+            self.create_subscription(
+                PoseWithCovarianceStamped,
+                f'/robot{r}/pose',
+                lambda m, r=r: self.on_pose(r, m),
+                INPUT_QOS,
+            )
+            self.create_subscription(
+                PoseStamped, f'/robot{r}/ground_truth', lambda m, r=r: self.on_gt(r, m), INPUT_QOS
+            )
+            self.create_subscription(
+                ScheduleDecision,
+                f'/robot{r}/schedule',
+                lambda m, r=r: self.on_decision(r, m),
+                INPUT_QOS,
+            )
+        self.create_timer(
+            float(p['report_period']), self.log_live, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def on_pose(self, r: int, msg: PoseWithCovarianceStamped) -> None:
+        """Record a robot's estimate."""
+        t = convert.stamp_ns(msg.header.stamp)
+        try:
+            b = convert.belief_from_pose_with_covariance(msg.pose, t)
+        except (convert.Rejected, DmvSchedError):
+            self.counters['rejected_pose'] += 1
+            return
+        rec = self.recorders.get(r)
+        if rec is None:
+            t0 = int(self.p['start_time_ns']) or t
+            rec = self.recorders[r] = TrackRecorder(t0, int(self.p['record_period'] * 1e9))
+        rec.add(t, b.x, b.P)
+        self.counters['poses'] += 1
+        self.last_stamp = max(self.last_stamp, t)
+        self.first_stamp = self.first_stamp or t
+
+    def on_gt(self, r: int, msg: PoseStamped) -> None:
+        """Record ground truth."""
+        q = msg.pose.orientation
+        self.gt[r].append(
+            (
+                convert.stamp_ns(msg.header.stamp),
+                msg.pose.position.x,
+                msg.pose.position.y,
+                convert.quaternion_to_yaw(q.x, q.y, q.z, q.w),
+            )
+        )
+        self.counters['ground_truth'] += 1
+
+    def on_decision(self, r: int, m: ScheduleDecision) -> None:
+        """Record one scheduling decision's accounting."""
+        self.decisions.append(
+            Decision(
+                robot=r,
+                stamp_ns=convert.stamp_ns(m.header.stamp),
+                m=len(m.candidates),
+                chosen=list(m.chosen),
+                requested=len(m.requested),
+                failed=len(m.failed),
+                payload_floats=int(m.payload_floats),
+                payload_bytes=int(m.payload_bytes),
+                sched_cpu_ns=int(round(m.sched_cpu_us * 1e3)),
+                prior_trace=m.prior_trace,
+                achieved_trace=m.achieved_trace[-1] if m.achieved_trace else m.prior_trace,
+                merits=list(m.merit) or None,
+            )
+        )
+        for reason in m.failed_reasons:
+            self.counters[f'failed_{reason}'] += 1
+        self.step_wall_ms.append(m.step_wall_ms)
+
+    def _ground_truth(self, r: int, t_ns: np.ndarray):
+        rows = sorted(self.gt.get(r, []))
+        data = RobotData.empty(r)
+        if rows:
+            a = np.array(rows, dtype=object)
+            data = RobotData(
+                r,
+                data.odom_t_ns,
+                data.odom_v,
+                data.odom_w,
+                data.meas_t_ns,
+                data.meas_subject,
+                data.meas_range,
+                data.meas_bearing,
+                np.array([v[0] for v in rows], np.int64),
+                a[:, 1].astype(float),
+                a[:, 2].astype(float),
+                a[:, 3].astype(float),
+            )
+        return data.ground_truth_at(t_ns)
+
+    def report(self) -> dict:
+        """The full report (metrics, decisions, counters)."""
+        tracks = {r: rec.finish(self.last_stamp) for r, rec in self.recorders.items()}
+        metrics = team_metrics(tracks, self._ground_truth)
+        out = {k: v for k, v in metrics.items() if k != 'series'}
+        out.update(summarize_decisions(self.decisions))
+        wall = self.step_wall_ms
+        if wall:
+            out['step_wall_ms_p50'] = float(np.percentile(wall, 50))
+            out['step_wall_ms_p99'] = float(np.percentile(wall, 99))
+        out['counters'] = dict(sorted(self.counters.items()))
+        out['message_time_s'] = (self.last_stamp - self.first_stamp) * 1e-9
+        series = metrics.get('series') or {}
+        if 't_s' in series:
+            out['series'] = {
+                't_s': np.asarray(series['t_s']).tolist(),
+                'team_rmse_m': [
+                    None if not math.isfinite(v) else float(v) for v in series['team_rmse_m']
+                ],
+            }
+        return out
+
+    def log_live(self) -> None:
+        """One line of running figures."""
+        if not self.recorders:
+            return
+        try:
+            rep = self.report()
+        except Exception as err:  # never let a live report kill the node
+            self.get_logger().warning(f'live report failed: {err}')
+            return
+        rmse = rep.get('rmse_position_m')
+        self.get_logger().info(
+            f't={rep["message_time_s"]:.1f} s  rmse={rmse if rmse is None else round(rmse, 4)} m  '
+            f'nees_in_band={rep.get("nees_in_band")}  decisions={rep.get("decisions")}'
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run dmv_sched evaluator``."""
+    argv = list(sys.argv if argv is None else argv)
+    if wants_help(argv):
+        print(format_help('evaluator', SUMMARY, EVALUATOR_PARAMS))
+        return 0
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = EvaluatorNode()
+        rclpy.spin(node)
+    except DmvSchedError as err:
+        print(f'ERROR: {err}', file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            rep = node.report()
+            text = json.dumps({'evaluator': rep}, default=float)
+            if node.p['output']:
+                with open(node.p['output'], 'w') as f:
+                    f.write(text + '\n')
+            print(text, flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
