@@ -56,7 +56,11 @@ def plot_scatter(panels: list[tuple[str, np.ndarray, np.ndarray, dict]], path: s
         ax.set_xlabel('actual trace(P_i+) [m^2 + rad^2]')
         ax.set_ylabel('predicted trace(P_i+)')
         ax.set_title(title, fontsize=10)
-        text = f'R^2 = {metrics["r2"]:.4f}\nMAPE = {metrics["mape_pct"]:.2f} %\nn = {metrics["n"]}'
+        text = (
+            f'R^2 = {metrics["r2"]:.4f}\nR^2 of log = {metrics.get("r2_log", float("nan")):.4f}\n'
+            f'MAPE = {metrics["mape_pct"]:.2f} %\nmedian APE = {metrics["median_ape_pct"]:.2f} %\n'
+            f'n = {metrics["n"]}'
+        )
         ax.text(0.04, 0.96, text, transform=ax.transAxes, va='top', fontsize=9)
         ax.grid(True, which='major', alpha=0.3)
     fig.tight_layout()
