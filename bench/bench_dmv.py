@@ -89,7 +89,7 @@ def bench_merit(problem, R, blocks):
 
     t_b = median_us(lambda: dmv_merit_batch(x_i, P_i, X_j, P_j, Z, R), blocks, 5)
     t_bf = median_us(lambda: dmv_merit_batch(x_i, P_i, X_j, P_j, Z, R, check=False), blocks, 5)
-    t_l = median_us(loop, max(10, blocks // 3), 2)
+    t_l = median_us(loop, blocks, 1)
     traces, _ = dmv_merit_batch(x_i, P_i, X_j, P_j, Z, R)
     assert np.allclose(traces, loop(), rtol=1e-12, atol=0)
     return t_b, t_bf, t_l
