@@ -76,9 +76,13 @@ class DmvResult:
     """Outcome of one DMV update of robot i.
 
     Attributes:
-        x: updated estimate, shape (3,) [m, m, rad] (yaw wrapped); x_i when not accepted.
-        P: updated covariance P(omega*), shape (3, 3); P_i when not accepted.
-        omega: omega* in (1/3, 1]; 1.0 means "no information" (K = 0) or gated.
+        x: updated estimate, shape (3,) [m, m, rad] (yaw wrapped when updated); a copy
+            of x_i when omega = 1 or not accepted.
+        P: updated covariance P(omega), shape (3, 3); a copy of P_i when omega = 1 or
+            not accepted.
+        omega: the weight used: omega* in (1/3, 1] from :func:`dmv_update` (1.0: "no
+            information", K = 0, or gated); the given one for :func:`dmv_update_fixed`;
+            NaN for :func:`independent_update`.
         n_evals: evaluations of the omega objective's derivatives (0 when gated or
             when omega was given).
         innovation: nu = z - h(x_i, x_j), shape (2,) [m, rad], bearing wrapped.

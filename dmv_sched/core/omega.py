@@ -46,8 +46,9 @@ monotone on positive definite matrices, so logdet P(omega) = -logdet P(omega)^-1
   tr(A^-1 B) = c / dA <= 3.
 * Otherwise omega* is in (1/3, 1): writing M = omega A + u B + omega u R and
   N = A + u R, omega d logdet P / d omega = tr(M^-1 (B + omega^2 R)) -
-  omega tr(N^-1 R) - 3 < 2/u - 3, negative for u >= 2/3 because
-  M >= u (B + omega R) >= u (B + omega^2 R). So u* lies in (0, 2/3).
+  omega tr(N^-1 R) - 3 < 2/u - 3, because M >= u (B + omega R) and
+  B + omega^2 R <= B + omega R bound the first trace by tr(I)/u = 2/u. The slope is
+  therefore negative for u >= 2/3, and u* lies in (0, 2/3).
 
 The search
 ----------
