@@ -32,10 +32,16 @@
     sigma_v_min: 0.0
     # Odometry angular-velocity noise sigma_w [rad/s].
     sigma_w: 0.587
-    # Range noise sigma [m] used when a measurement carries no covariance.
+    # Range noise sigma of inter-robot measurements [m] (seed paper: 0.147).
     sigma_range: 0.147
-    # Bearing noise sigma [rad] used when a measurement carries no covariance.
+    # Bearing noise sigma of inter-robot measurements [rad] (seed paper: 0.1).
     sigma_bearing: 0.1
+    # Range noise sigma of landmark measurements [m]. The real UTIAS landmark ranges carry a slowly varying, range-dependent bias; 0.5 m keeps landmark-aided robots consistent (evidence in the README).
+    landmark_sigma_range: 0.5
+    # Bearing noise sigma of landmark measurements [rad].
+    landmark_sigma_bearing: 0.03
+    # Use the covariance carried by each RelativeMeasurement (when not all zeros) instead of the sigma parameters.
+    use_message_covariance: false
     # Chi-square innovation gate (2 dof) probability; 0 disables gating.
     gate_probability: 0.997
     # Fuse measurements of the static landmarks (absolute aiding) from /landmarks.
@@ -52,7 +58,7 @@
     time_jump_threshold: 2.0
     # Teammate metadata or belief requests stamped this much ahead of our own time [s] are rejected as bogus.
     max_future: 10.0
-    # A GetBelief for a stamp we have not processed yet waits this long [s, wall] for us to catch up, then answers with a prediction. Must be < belief_timeout.
+    # Retry policy: a teammate that has not processed up to the stamp asked answers "not_ready" and is asked again every 10 ms; after this long [s, wall] the request allows a prediction from its latest belief. Must be < belief_timeout.
     belief_wait: 0.3
     # Rate of pose [Hz of message time]: at each multiple of 1/pose_rate after start_time_ns the latest estimate is published; 0: after every input.
     pose_rate: 10.0

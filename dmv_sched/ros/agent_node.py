@@ -165,6 +165,8 @@ class AgentNode(Node):
             metadata_max_age_ns=int(p['metadata_max_age'] * 1e9),
             metadata_period_ns=int(1e9 / p['metadata_rate']) if p['metadata_rate'] > 0 else 0,
         )
+        self.R_robot = MeasurementNoise(p['sigma_range'], p['sigma_bearing']).R
+        self.R_landmark = MeasurementNoise(p['landmark_sigma_range'], p['landmark_sigma_bearing']).R
         self.core: AgentCore | None = None
         self.counters: Counter[str] = Counter()
         self.board: dict[int, Metadata] = {}
@@ -270,7 +272,7 @@ class AgentNode(Node):
         """A group of relative measurements."""
         try:
             t, meas, bad = convert.measurements_from_msg(
-                msg, self.robot_id, self.core_config.meas_noise.R
+                msg, self.robot_id, self._noise_for, self.p['use_message_covariance']
             )
         except convert.Rejected as err:
             self._reject(err.reason, str(err))
@@ -279,6 +281,10 @@ class AgentNode(Node):
             self.counters[f'rejected_{reason}'] += n
         if meas:
             self._push(t, _MEAS, meas)
+
+    def _noise_for(self, target_id: int) -> np.ndarray:
+        """R of a measurement of ``target_id``: teammate or landmark noise."""
+        return self.R_robot if target_id in self.team else self.R_landmark
 
     def on_gt(self, msg: PoseStamped) -> None:
         """Ground truth: used once, to initialize (init_from_ground_truth)."""

@@ -292,6 +292,8 @@ def run_team_over_dds(args) -> dict:
                 '-p',
                 f'output:={report_path}',
                 '-p',
+                f'tracks_output:={log_dir / "tracks.npz"}',
+                '-p',
                 f'start_time_ns:={t_start}',
             ],
         )

@@ -93,13 +93,16 @@ def belief_from_pose_with_covariance(msg, t_ns: int) -> Belief:
 
 
 # -- measurements --------------------------------------------------------------------
-def measurements_from_msg(msg, robot_id: int, default_R: np.ndarray) -> tuple[int, list, dict]:
+def measurements_from_msg(
+    msg, robot_id: int, default_R, use_message_covariance: bool = False
+) -> tuple[int, list, dict]:
     """RelativeMeasurementArray -> (stamp ns, [RelativeMeasurement], rejected counts).
 
     The array's observer must be this robot. An element with a non-finite or
     non-positive range, a non-finite bearing or a different observer is dropped and
-    counted; a covariance that is all zeros means "use the default R"; one that is
-    not symmetric positive definite drops the element.
+    counted. R is ``default_R(target_id)`` unless ``use_message_covariance`` and the
+    element carries a covariance (not all zeros), which must then be symmetric
+    positive definite or the element is dropped.
     """
     if msg.observer_id != robot_id:
         raise Rejected(
@@ -118,8 +121,8 @@ def measurements_from_msg(msg, robot_id: int, default_R: np.ndarray) -> tuple[in
             bad['bad_measurement'] = bad.get('bad_measurement', 0) + 1
             continue
         R = np.asarray(m.covariance, dtype=float).reshape(2, 2)
-        if not np.any(R):
-            R = default_R
+        if not use_message_covariance or not np.any(R):
+            R = default_R(int(m.target_id))
         elif not _spd(R):
             bad['bad_measurement_covariance'] = bad.get('bad_measurement_covariance', 0) + 1
             continue

@@ -151,9 +151,29 @@ class EvaluatorNode(Node):
             )
         return data.ground_truth_at(t_ns)
 
+    def tracks(self) -> dict:
+        """The sampled tracks so far, per robot."""
+        import copy
+
+        return {r: copy.deepcopy(rec).finish(self.last_stamp) for r, rec in self.recorders.items()}
+
+    def save_tracks(self, path: str) -> None:
+        """Write the tracks as npz arrays robotN_grid_ns, robotN_stamp_ns, robotN_x, robotN_P."""
+        arrays = {}
+        for r, tr in self.tracks().items():
+            arrays.update(
+                {
+                    f'robot{r}_grid_ns': tr.grid_ns,
+                    f'robot{r}_stamp_ns': tr.stamp_ns,
+                    f'robot{r}_x': tr.x,
+                    f'robot{r}_P': tr.P,
+                }
+            )
+        np.savez_compressed(path, **arrays)
+
     def report(self) -> dict:
         """The full report (metrics, decisions, counters)."""
-        tracks = {r: rec.finish(self.last_stamp) for r, rec in self.recorders.items()}
+        tracks = self.tracks()
         metrics = team_metrics(tracks, self._ground_truth)
         out = {k: v for k, v in metrics.items() if k != 'series'}
         out.update(summarize_decisions(self.decisions))
@@ -210,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         if node is not None:
             rep = node.report()
             text = json.dumps({'evaluator': rep}, default=float)
+            if node.p['tracks_output']:
+                node.save_tracks(node.p['tracks_output'])
             if node.p['output']:
                 with open(node.p['output'], 'w') as f:
                     f.write(text + '\n')

@@ -193,14 +193,34 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sigma_range',
         0.147,
-        'Range noise sigma [m] used when a measurement carries no covariance.',
+        'Range noise sigma of inter-robot measurements [m] (seed paper: 0.147).',
         at_least(0.0, strict=True),
     ),
     ParamSpec(
         'sigma_bearing',
         0.1,
-        'Bearing noise sigma [rad] used when a measurement carries no covariance.',
+        'Bearing noise sigma of inter-robot measurements [rad] (seed paper: 0.1).',
         at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'landmark_sigma_range',
+        0.5,
+        'Range noise sigma of landmark measurements [m]. The real UTIAS landmark ranges '
+        'carry a slowly varying, range-dependent bias; 0.5 m keeps landmark-aided robots '
+        'consistent (evidence in the README).',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'landmark_sigma_bearing',
+        0.03,
+        'Bearing noise sigma of landmark measurements [rad].',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'use_message_covariance',
+        False,
+        'Use the covariance carried by each RelativeMeasurement (when not all zeros) '
+        'instead of the sigma parameters.',
     ),
     ParamSpec(
         'gate_probability',
@@ -377,6 +397,12 @@ EVALUATOR_PARAMS: tuple[ParamSpec, ...] = (
         robot_ids,
     ),
     ParamSpec('output', '', 'Write the final report (JSON) here at shutdown; empty: do not.'),
+    ParamSpec(
+        'tracks_output',
+        '',
+        'Write the sampled tracks (npz: per robot grid_ns, stamp_ns, x, P) here at '
+        'shutdown; empty: do not.',
+    ),
     ParamSpec(
         'start_time_ns',
         0,
