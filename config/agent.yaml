@@ -21,7 +21,7 @@
     # Most metadata broadcasts per second [Hz of message time]; 0: after every event. It only matters at measurement times, so a low rate saves DDS traffic.
     metadata_rate: 10.0
     # Teammate metadata older than this [s] makes the teammate unavailable.
-    metadata_max_age: 1.0
+    metadata_max_age: 2.0
     # Timeout of one GetBelief request [s]; on timeout the next best teammate is tried.
     belief_timeout: 0.5
     # Length of the own-belief history kept to answer GetBelief for past stamps [s].

@@ -116,7 +116,7 @@ class AgentConfig:
     use_landmarks: bool = False
     landmarks: Mapping[int, Landmark] = field(default_factory=dict)
     history_ns: int = 5_000_000_000
-    metadata_max_age_ns: int = 1_000_000_000
+    metadata_max_age_ns: int = 2_000_000_000
     late_tolerance_ns: int = 200_000_000
     metadata_period_ns: int = 0
 

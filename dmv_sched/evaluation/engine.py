@@ -103,7 +103,7 @@ class EngineConfig:
     gate: Gate | None = field(default_factory=Gate)
     initial_covariance: tuple[float, float, float] = (0.01, 0.01, 0.01)
     metadata_period_ns: int = 0
-    metadata_max_age_ns: int = 1_000_000_000
+    metadata_max_age_ns: int = 2_000_000_000
     history_ns: int = 5_000_000_000
     record_period_ns: int = 100_000_000
     oracle: bool = True

@@ -74,7 +74,13 @@ from dmv_sched.core.motion import MotionNoise
 from dmv_sched.core.scheduling import Scheduler
 from dmv_sched.errors import DmvSchedError
 from dmv_sched.ros import convert
-from dmv_sched.ros.params import AGENT_PARAMS, ParameterError, format_help, validate, wants_help
+from dmv_sched.ros.params import (
+    AGENT_PARAMS,
+    ParameterError,
+    format_help,
+    validate,
+    wants_help,
+)
 from dmv_sched.ros.qos import LATCHED_QOS
 from dmv_sched_interfaces.msg import RelativeMeasurementArray, ScheduleDecision, TraceMetadata
 from dmv_sched_interfaces.srv import GetBelief
@@ -180,6 +186,7 @@ class AgentNode(Node):
         self.step: MeasurementStep | None = None
         self.processed_ns = 0
         self.retry_at: dict[int, float] = {}
+        self.req_bytes: dict[int, int] = {}
         self.first_sent: dict[int, float] = {}
         self.next_pose_ns: int | None = None
         self.step_info: dict = {}
@@ -356,6 +363,7 @@ class AgentNode(Node):
                 self.clients_[j].remove_pending_request(future)
                 del self.pending[j]
                 self.counters['belief_timeouts'] += 1
+                self.step_info['overhead_bytes'] += self.req_bytes.get(j, 0)
                 self._provide(j, None, 'timeout')
         for j in list(self.retry_at):
             if now >= self.first_sent[j] + self.p['belief_timeout']:
@@ -493,7 +501,9 @@ class AgentNode(Node):
     def _begin_step(self, t: int, meas: list) -> None:
         w0 = time.perf_counter()
         self.step = self.core.begin_step(t, meas, dict(self.board), self.scheduler)
-        self.step_info = {'wall0': w0, 'bytes': 0}
+        # bytes: metadata read and belief exchanges that delivered a belief (the
+        # payload, as the offline engine counts it); overhead: retries and failures
+        self.step_info = {'wall0': w0, 'bytes': 0, 'overhead_bytes': 0}
         self._send_requests()
 
     def _send_requests(self) -> None:
@@ -525,7 +535,7 @@ class AgentNode(Node):
         convert.set_stamp(req.stamp, step.stamp_ns)
         req.form = 0 if self.form == FULL else 1
         req.allow_prediction = now - self.first_sent[j] >= self.p['belief_wait']
-        self.step_info['bytes'] += len(serialize_message(req))
+        self.req_bytes[j] = len(serialize_message(req))
         future = client.call_async(req)
         self.pending[j] = (self.first_sent[j] + self.p['belief_timeout'], future)
         self.counters['belief_requests'] += 1
@@ -549,8 +559,9 @@ class AgentNode(Node):
             self._provide(j, None, 'failed')
             return
         res = future.result()
-        self.step_info['bytes'] += len(serialize_message(res))
+        exchanged = self.req_bytes.get(j, 0) + len(serialize_message(res))
         if not res.success:
+            self.step_info['overhead_bytes'] += exchanged
             code = res.message.split(':', 1)[0].strip() or 'unknown'
             if (
                 code == 'not_ready'
@@ -564,9 +575,11 @@ class AgentNode(Node):
         try:
             b = convert.belief_from_msg(res.belief, j, self.step.stamp_ns, self.form)
         except convert.Rejected as err:
+            self.step_info['overhead_bytes'] += exchanged
             self._reject(err.reason, str(err))
             self._provide(j, None, f'rejected_{err.reason}')
             return
+        self.step_info['bytes'] += exchanged
         self._provide(j, b, '')
 
     def _provide(self, j: int, belief: Belief | None, reason: str) -> None:
@@ -613,6 +626,7 @@ class AgentNode(Node):
             msg.payload_floats = len(rep.candidates) * METADATA_FLOATS[self.scheduler.metadata]
         msg.payload_floats += rep.belief_floats
         msg.payload_bytes = meta_bytes + self.step_info['bytes']
+        msg.overhead_bytes = self.step_info['overhead_bytes']
         msg.sched_cpu_us = rep.sched_ns / 1e3
         msg.step_wall_ms = wall_ms
         self.sched_pub.publish(msg)

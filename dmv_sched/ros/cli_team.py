@@ -277,6 +277,7 @@ def run_team_over_dds(args) -> dict:
     log_dir.mkdir(parents=True, exist_ok=True)
     team = Team(log_dir)
     report_path = log_dir / 'evaluator.json'
+    report_path.unlink(missing_ok=True)
     team_list = '[' + ','.join(str(r) for r in robots) + ']'
     killed_at = restarted_at = None
     try:

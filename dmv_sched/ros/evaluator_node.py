@@ -126,6 +126,7 @@ class EvaluatorNode(Node):
                 merits=list(m.merit) or None,
             )
         )
+        self.counters['overhead_bytes'] += int(m.overhead_bytes)
         for reason in m.failed_reasons:
             self.counters[f'failed_{reason}'] += 1
         self.step_wall_ms.append(m.step_wall_ms)

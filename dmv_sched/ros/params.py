@@ -161,7 +161,7 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         'metadata_max_age',
-        1.0,
+        2.0,
         'Teammate metadata older than this [s] makes the teammate unavailable.',
         at_least(0.0, strict=True),
     ),

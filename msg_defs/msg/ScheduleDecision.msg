@@ -32,9 +32,11 @@ string[] failed_reasons
 uint16[] gated
 
 # Communication of this decision: numbers and serialized CDR bytes of the
-# metadata read and the belief requests/responses exchanged.
+# metadata read and of the belief requests/responses that delivered a belief;
+# overhead_bytes: requests and answers that did not (retries, refusals).
 uint32 payload_floats
 uint32 payload_bytes
+uint32 overhead_bytes
 
 # CPU time of the scheduler's rankings [us]; wall time of the whole step,
 # requests included [ms].
