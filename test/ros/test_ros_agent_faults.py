@@ -1,0 +1,82 @@
+"""The agent under bad data (rejected, counted, no crash) and bad parameters (refused)."""
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_prefix
+
+HERE = Path(__file__).resolve().parent
+AGENT = Path(get_package_prefix('dmv_sched')) / 'lib' / 'dmv_sched' / 'agent'
+
+pytestmark = pytest.mark.ros
+
+
+def final_counters(out: str) -> dict:
+    for line in reversed(out.splitlines()):
+        if line.startswith('{') and '"counters"' in line:
+            return json.loads(line)['counters']
+    raise AssertionError(f'no counters in agent output:\n{out[-2000:]}')
+
+
+@pytest.mark.parametrize(
+    ('mode', 'reason'),
+    [('nan_belief', 'rejected_belief_not_finite'), ('non_pd_belief', 'rejected_belief_not_pd')],
+)
+def test_bad_teammate_data_is_rejected_and_counted(procs, mode, reason):
+    agent = procs.start(
+        [
+            str(AGENT),
+            '--ros-args',
+            '-r',
+            '__ns:=/robot1',
+            '-p',
+            'team:=[1,3]',
+            '-p',
+            'scheduler:=sg',
+            '-p',
+            'belief_timeout:=1.0',
+            '-p',
+            'metadata_rate:=0.0',
+        ]
+    )
+    rogue = procs.start([sys.executable, str(HERE / 'peer_rogue.py'), mode, '6'])
+    rout, rerr = rogue.communicate(timeout=90)
+    assert rogue.returncode == 0, rerr
+    served = int(rout.split('SERVED')[-1])
+    assert served >= 1  # the agent asked the rogue for its belief
+    agent.send_signal(signal.SIGINT)
+    out, err = agent.communicate(timeout=30)
+    assert agent.returncode == 0, err  # it never crashed
+    c = final_counters(out)
+    assert c.get(reason, 0) >= 1, c
+    assert c.get('rejected_metadata_foreign_id', 0) >= 1, c
+    assert c.get('rejected_metadata_bad_trace', 0) >= 1, c
+    assert c.get('core_rejected_unknown_target', 0) >= 1, c
+    # it kept localizing on its odometry throughout (~50 Hz for 6 s)
+    assert c.get('core_propagations', 0) > 150, c
+    # no bad belief got in: no teammate update was applied
+    assert c.get('core_updates', 0) == 0, c
+    assert reason.replace('rejected_', '') in err  # and it said so in the log
+
+
+@pytest.mark.parametrize(
+    ('args', 'expected'),
+    [
+        (['-p', 'max_measurements:=0'], 'max_measurements = 0: must be a finite number >= 1'),
+        (['-p', 'scheduler:=bogus'], "scheduler = 'bogus': must be one of"),
+        (
+            ['-p', 'scheduler:=dnn', '-p', 'model_path:=/nonexistent/model.onnx'],
+            '/nonexistent/model.onnx',
+        ),
+        (['-p', 'team:=[2,3]'], 'robot_id 1 is not in team [2, 3]'),
+        (['-p', 'scheduler:=local_exact'], "reads 'position_cov' metadata but metadata_variant"),
+    ],
+)
+def test_bad_parameters_refuse_to_start(procs, args, expected):
+    agent = procs.start([str(AGENT), '--ros-args', '-r', '__ns:=/robot1', *args])
+    out, err = agent.communicate(timeout=60)
+    assert agent.returncode == 1, (out, err)
+    assert expected in err, err
