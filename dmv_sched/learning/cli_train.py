@@ -246,14 +246,23 @@ def _ablation(args, dataset, distribution, out: Path, log) -> int:
                 f'(log {m_held["r2_log"]:.4f}) MAPE {m_held["mape_pct"]:.2f} %'
             )
     summary = {}
-    keys = ('r2', 'r2_log', 'mape_pct', 'median_ape_pct', 'top1_accuracy', 'regret_pct')
+    keys = (
+        'r2',
+        'r2_log',
+        'mape_pct',
+        'median_ape_pct',
+        'top1_accuracy',
+        'regret_pct',
+        'heuristic_top1_accuracy',
+        'heuristic_regret_pct',
+    )
     for spec in sets:
         mine = [r for r in rows if r['features'] == spec.name]
         summary[spec.name] = {
             split: {key: float(np.mean([r[split][key] for r in mine])) for key in keys}
             for split in ('test', 'disjoint_time')
         }
-    print(f'{"features":10s} {"split":13s} ' + ' '.join(f'{k:>14s}' for k in keys))
+    print(f'{"features":10s} {"split":13s} ' + ' '.join(f'{k[:14]:>14s}' for k in keys))
     for name, by_split in summary.items():
         for split, vals in by_split.items():
             print(f'{name:10s} {split:13s} ' + ' '.join(f'{vals[k]:14.4f}' for k in keys))

@@ -273,6 +273,21 @@ class Surrogate:
             raise LearningError(msg)
         return y
 
+    def out_of_domain(self, features: np.ndarray) -> np.ndarray:
+        """(m,) mask of rows with a feature outside the training split's [min, max].
+
+        The card's ``feature_ranges``; such a row is an extrapolation: its prediction is
+        still computed by :meth:`predict`, the caller decides what to trust. All False
+        when the card has no ranges.
+        """
+        X = np.asarray(features, dtype=np.float64)
+        ranges = self.card.get('feature_ranges')
+        if not ranges:
+            return np.zeros(X.shape[0], dtype=bool)
+        lo = np.asarray(ranges['min'], dtype=np.float64)
+        hi = np.asarray(ranges['max'], dtype=np.float64)
+        return ((X < lo) | (X > hi)).any(axis=1)
+
     def predict_trace(
         self,
         x_i: np.ndarray,

@@ -410,11 +410,19 @@ class TrainResult:
 
 
 def evaluate(onnx_bytes: bytes, spec, transform: str, samples) -> tuple[dict, np.ndarray]:
-    """Metrics of the ONNX model on ``samples`` (regression and selection); and y_hat."""
+    """Metrics of the ONNX model on ``samples`` (regression and selection); and y_hat.
+
+    The selection metrics come with those of the metadata heuristic (smallest trace(P_j-)
+    first) as ``heuristic_top1_accuracy`` and ``heuristic_regret_pct``.
+    """
     X = samples.features(spec)
     y_hat = decode_target(transform, onnx_raw_outputs(onnx_bytes, X), X, spec)
     metrics = regression_metrics(samples.y, y_hat)
     metrics.update(selection_metrics(samples.y, y_hat, samples.group))
+    # baseline: the metadata heuristic, choose the teammate of smallest trace(P_j-)
+    heuristic = selection_metrics(samples.y, samples.trace_j, samples.group)
+    metrics['heuristic_top1_accuracy'] = heuristic.get('top1_accuracy')
+    metrics['heuristic_regret_pct'] = heuristic.get('regret_pct')
     return metrics, y_hat
 
 
@@ -531,7 +539,7 @@ def train_surrogate(
     log(f'ONNX vs sklearn on the test split: max |diff| {agreement["max_abs_output"]:.2e}')
     data = {
         'dataset': dataset.name,
-        'source_meta': dict(getattr(dataset, 'meta', {})),
+        'source_meta': {k: v for k, v in getattr(dataset, 'meta', {}).items() if k != 'source'},
         'n_samples': len(samples),
         'split': {'train': split[0], 'dev': split[1], 'test': split[2]},
         'seed': seed,
@@ -541,6 +549,11 @@ def train_surrogate(
         'disjoint_eval': eval_meta,
         'generation': {k: v for k, v in samples.meta.items() if k != 'dataset'},
     }
+    X_train = X[s_train].astype(np.float64)
+    ranges = {
+        'min': [float(v) for v in X_train.min(axis=0)],
+        'max': [float(v) for v in X_train.max(axis=0)],
+    }
     card = model_card(
         spec=spec,
         config=config,
@@ -549,7 +562,7 @@ def train_surrogate(
         data=data,
         metrics=metrics,
         history=history,
-        extra=card_extra,
+        extra={'feature_ranges': ranges, **(card_extra or {})},
     )
     result = TrainResult(pipe, onnx_bytes, card, history, predictions)
     if out_dir is not None:
