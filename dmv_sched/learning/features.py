@@ -128,15 +128,20 @@ class _Entry:
     prior_trace: Callable[[np.ndarray], np.ndarray]
 
 
+# The builders take x (3,) or (m, 3), P (3, 3) or (m, 3, 3), R (2, 2) or (m, 2, 2), trace_j
+# (m,), z (m, 2): a single belief is used as is (numpy broadcasting, no copies), which keeps
+# the per-call cost of a robot's m candidates low.
+
+
 def _paper16(x, P, R, trace_j, z):
     m = trace_j.shape[0]
     out = np.empty((m, 16), dtype=np.float64)
-    out[:, 0:2] = x[:, 0:2]
-    out[:, 2] = _wrap(x[:, 2])
-    out[:, 3:12] = P.reshape(m, 9)
-    out[:, 12] = R[:, 0, 0]
-    out[:, 13] = R[:, 0, 1]
-    out[:, 14] = R[:, 1, 1]
+    out[:, 0:2] = x[..., 0:2]
+    out[:, 2] = _wrap(x[..., 2])
+    out[:, 3:12] = P.reshape(-1, 9)
+    out[:, 12] = R[..., 0, 0]
+    out[:, 13] = R[..., 0, 1]
+    out[:, 14] = R[..., 1, 1]
     out[:, 15] = trace_j
     return out
 
@@ -146,41 +151,63 @@ def _paper16_z(x, P, R, trace_j, z):
 
 
 def _los12(x, P, R, trace_j, z):
-    _positive(z[:, 0], 'z range')
-    _positive(trace_j, 'trace_j')
-    _positive(R[:, 0, 0], 'R00')
-    _positive(R[:, 1, 1], 'R11')
-    theta = x[:, 2] + z[:, 1]
+    theta = x[..., 2] + z[:, 1]
+    c2, s2 = np.cos(2.0 * theta), np.sin(2.0 * theta)
     c, s = np.cos(theta), np.sin(theta)
-    a00, a01, a11 = P[:, 0, 0], 0.5 * (P[:, 0, 1] + P[:, 1, 0]), P[:, 1, 1]
-    b0, b1 = 0.5 * (P[:, 0, 2] + P[:, 2, 0]), 0.5 * (P[:, 1, 2] + P[:, 2, 1])
-    # C^T P_pos C and C^T P_pos,phi with C = [e_l e_a], e_l = (c, s), e_a = (-s, c)
-    ll = c * c * a00 + 2.0 * c * s * a01 + s * s * a11
-    la = -c * s * a00 + (c * c - s * s) * a01 + c * s * a11
-    aa = s * s * a00 - 2.0 * c * s * a01 + c * c * a11
+    a00, a11 = P[..., 0, 0], P[..., 1, 1]
+    a01 = 0.5 * (P[..., 0, 1] + P[..., 1, 0])
+    b0, b1 = 0.5 * (P[..., 0, 2] + P[..., 2, 0]), 0.5 * (P[..., 1, 2] + P[..., 2, 1])
+    pp = P[..., 2, 2]
+    # C^T P_pos C and C^T P_pos,phi with C = [e_l e_a], e_l = (c, s), e_a = (-s, c),
+    # in double-angle form: ll, aa = mean +- (half * cos 2t + a01 sin 2t)
+    mean, half = 0.5 * (a00 + a11), 0.5 * (a00 - a11)
+    dev = half * c2 + a01 * s2
+    ll = mean + dev
+    aa = mean - dev
+    la = a01 * c2 - half * s2
     lp = c * b0 + s * b1
-    ap = -s * b0 + c * b1
-    pp = P[:, 2, 2]
-    for value, what in (
-        (ll, 'P_i along the line of sight'),
-        (aa, 'P_i across it'),
-        (pp, 'P_i yaw'),
-    ):
-        _positive(value, what)
+    ap = c * b1 - s * b0
+    r00, r11 = R[..., 0, 0], R[..., 1, 1]
     out = np.empty((trace_j.shape[0], 12), dtype=np.float64)
-    out[:, 0] = np.log(ll + aa + pp)  # = log trace(P_i): the trace is rotation-invariant
-    out[:, 1] = np.log(ll)
-    out[:, 2] = np.log(aa)
-    out[:, 3] = np.log(pp)
-    out[:, 4] = la / np.sqrt(ll * aa)
-    out[:, 5] = lp / np.sqrt(ll * pp)
-    out[:, 6] = ap / np.sqrt(aa * pp)
-    out[:, 7] = np.log(z[:, 0])
-    out[:, 8] = np.log(R[:, 0, 0])
-    out[:, 9] = np.log(R[:, 1, 1])
-    out[:, 10] = 0.5 * (R[:, 0, 1] + R[:, 1, 0]) / np.sqrt(R[:, 0, 0] * R[:, 1, 1])
-    out[:, 11] = np.log(trace_j)
+    with np.errstate(invalid='ignore', divide='ignore'):  # checked once below
+        out[:, 0] = np.log(a00 + a11 + pp)  # log trace(P_i)
+        out[:, 1] = np.log(ll)
+        out[:, 2] = np.log(aa)
+        out[:, 3] = np.log(pp)
+        out[:, 4] = la / np.sqrt(ll * aa)
+        out[:, 5] = lp / np.sqrt(ll * pp)
+        out[:, 6] = ap / np.sqrt(aa * pp)
+        out[:, 7] = np.log(z[:, 0])
+        out[:, 8] = np.log(r00)
+        out[:, 9] = np.log(r11)
+        out[:, 10] = 0.5 * (R[..., 0, 1] + R[..., 1, 0]) / np.sqrt(r00 * r11)
+        out[:, 11] = np.log(trace_j)
+    if not np.isfinite(out).all():
+        _explain_los12(out, P, R, trace_j, z)
     return out
+
+
+def _explain_los12(out, P, R, trace_j, z) -> None:
+    """Raise a LearningError naming the first non-positive input of a non-finite row."""
+    row = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+    Pk = P if P.ndim == 2 else P[row]
+    Rk = R if R.ndim == 2 else R[row]
+    checks = (
+        ('z range', z[row, 0]),
+        ('trace_j', trace_j[row]),
+        ('R00', Rk[0, 0]),
+        ('R11', Rk[1, 1]),
+        ('P_i yaw variance', Pk[2, 2]),
+    )
+    for what, value in checks:
+        if not value > 0:
+            msg = f'{what} must be > 0 for the log features; row {row} has {float(value)!r}'
+            raise LearningError(msg)
+    msg = (
+        f'P_i is not positive definite (or not finite) for the log features of row {row}: '
+        f'{Pk.tolist()}'
+    )
+    raise LearningError(msg)
 
 
 def _trace_paper(features: np.ndarray) -> np.ndarray:
@@ -267,20 +294,10 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _positive(values: np.ndarray, what: str) -> None:
-    bad = np.flatnonzero(~(values > 0))
-    if bad.size:
-        k = int(bad[0])
-        msg = f'{what} must be > 0 for the log features; row {k} has {float(values[k])!r}'
-        raise LearningError(msg)
-
-
 def _as_rows(value, name: str, tail: tuple[int, ...], m: int) -> np.ndarray:
-    """``value`` as float64 of shape (m, *tail), broadcasting a single (tail) entry."""
+    """``value`` as float64 of shape ``tail`` (one for all rows) or (m, *tail)."""
     arr = np.asarray(value, dtype=np.float64)
-    if arr.shape == tail:
-        return np.broadcast_to(arr, (m, *tail))
-    if arr.shape == (m, *tail):
+    if arr.shape == tail or arr.shape == (m, *tail):
         return arr
     msg = f'{name} has shape {arr.shape}; expected {tail} or {(m, *tail)} for m = {m} candidates'
     raise LearningError(msg)
@@ -327,6 +344,8 @@ def build_features(
             msg = f'feature set {entry.spec.name!r} needs the measurements z (m, 2); got None'
             raise LearningError(msg)
         zz = _as_rows(z, 'z', (2,), m)
+        if zz.ndim == 1:
+            zz = np.broadcast_to(zz, (m, 2))
     else:
         zz = np.zeros((m, 2))
     return entry.build(x, P, Rm, tj, zz).astype(np.float32)
