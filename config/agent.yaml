@@ -23,7 +23,7 @@
     # Teammate metadata older than this [s] makes the teammate unavailable.
     metadata_max_age: 2.0
     # Timeout of one GetBelief request [s]; on timeout the next best teammate is tried.
-    belief_timeout: 0.5
+    belief_timeout: 1.0
     # Length of the own-belief history kept to answer GetBelief for past stamps [s].
     belief_history: 5.0
     # Odometry linear-velocity noise: sigma_v = alpha_v * |v| [m/s per m/s].

@@ -85,7 +85,7 @@ def add_parser(subparsers, name: str, help_text: str):
         default=10.0,
         help='metadata broadcasts per second of message time (default 10)',
     )
-    p.add_argument('--belief-timeout', type=float, default=0.5, help='GetBelief timeout [s]')
+    p.add_argument('--belief-timeout', type=float, default=1.0, help='GetBelief timeout [s]')
     p.add_argument(
         '--params-file', help='agent params file (default: config/agent.yaml of the package)'
     )
@@ -406,6 +406,12 @@ def run_team_over_dds(args) -> dict:
         if evaluation is None:
             raise TeamError('the evaluator wrote no report:\n' + team.output('evaluator')[-3000:])
         player_summary = _last_json(team.output('bag_player'), 'bag_player')
+        agents = {}
+        for name in team.procs:
+            if name.startswith('agent'):
+                counters = _last_json(team.output(name), 'counters')
+                if counters is not None:
+                    agents[name] = counters
     finally:
         team.stop(grace_s=5.0)
     return {
@@ -424,6 +430,7 @@ def run_team_over_dds(args) -> dict:
         },
         'ros': evaluation,
         'player': player_summary,
+        'agents': agents,
         'faults': {
             'killed_robot': kill_robot,
             'killed_at_wall_s': killed_at,

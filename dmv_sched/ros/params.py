@@ -167,7 +167,7 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         'belief_timeout',
-        0.5,
+        1.0,
         'Timeout of one GetBelief request [s]; on timeout the next best teammate is tried.',
         at_least(0.0, strict=True),
     ),
