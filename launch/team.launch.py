@@ -17,6 +17,7 @@ from launch_ros.actions import Node
 
 
 def generate_launch_description():
+    """Player, five agents and the evaluator."""
     params = os.path.join(get_package_share_directory('dmv_sched'), 'config', 'agent.yaml')
     robots = [1, 2, 3, 4, 5]
     args = [
@@ -26,18 +27,43 @@ def generate_launch_description():
         DeclareLaunchArgument('q', default_value='2', description='measurements per step'),
     ]
     agents = [
-        Node(package='dmv_sched', executable='agent', namespace=f'robot{r}', name='agent',
-             parameters=[params, {'use_sim_time': True, 'robot_id': r,
-                                  'scheduler': LaunchConfiguration('scheduler'),
-                                  'max_measurements': LaunchConfiguration('q')}],
-             output='screen')
+        Node(
+            package='dmv_sched',
+            executable='agent',
+            namespace=f'robot{r}',
+            name='agent',
+            parameters=[
+                params,
+                {
+                    'use_sim_time': True,
+                    'robot_id': r,
+                    'scheduler': LaunchConfiguration('scheduler'),
+                    'max_measurements': LaunchConfiguration('q'),
+                },
+            ],
+            output='screen',
+        )
         for r in robots
     ]
-    evaluator = Node(package='dmv_sched', executable='evaluator', name='evaluator',
-                     parameters=[{'use_sim_time': True, 'team': robots}], output='screen')
-    player = Node(package='dmv_sched', executable='bag_player', name='bag_player',
-                  parameters=[{'bag': LaunchConfiguration('bag'),
-                               'rate': LaunchConfiguration('rate'),
-                               'wait_subscribers': 1, 'start_delay': 3.0}],
-                  output='screen')
+    evaluator = Node(
+        package='dmv_sched',
+        executable='evaluator',
+        name='evaluator',
+        parameters=[{'use_sim_time': True, 'team': robots}],
+        output='screen',
+    )
+    player = Node(
+        package='dmv_sched',
+        executable='bag_player',
+        name='bag_player',
+        parameters=[
+            {
+                'bag': LaunchConfiguration('bag'),
+                'rate': LaunchConfiguration('rate'),
+                'wait_subscribers': 1,
+                'start_delay': 3.0,
+            }
+        ],
+        output='screen',
+    )
     return LaunchDescription([*args, *agents, evaluator, player])
