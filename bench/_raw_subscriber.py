@@ -1,7 +1,8 @@
 """Bench helper: subscribes (raw, no deserialization) to the given topics and counts.
 
 Usage: _raw_subscriber.py TYPE=TOPIC ... ; prints READY once subscribed, then after
-3 s without messages (60 s before the first) one JSON line {"received": {topic: n}, "first": t, "last": t}.
+3 s without messages (60 s before the first) one JSON line
+{"received": {topic: n}, "first": t, "last": t}.
 """
 
 import importlib
