@@ -77,3 +77,25 @@ def test_root_package_declares_run_dependencies():
     iface = parse_package(str(REPO / 'msg_defs' / 'package.xml'))
     assert iface.get_build_type() == 'ament_cmake'
     assert 'rosidl_interface_packages' in {g.name for g in iface.member_of_groups}
+
+
+def test_config_matches_params():
+    """config/agent.yaml is the generated table: every declared parameter, its default."""
+    import yaml
+
+    from dmv_sched.ros.params import AGENT_PARAMS, agent_yaml
+
+    text = (REPO / 'config' / 'agent.yaml').read_text()
+    assert text == agent_yaml(), 'regenerate config/agent.yaml from dmv_sched/ros/params.py'
+    values = yaml.safe_load(text)['/**']['ros__parameters']
+    assert set(values) == {s.name for s in AGENT_PARAMS}
+    for spec in AGENT_PARAMS:
+        assert values[spec.name] == spec.default, spec.name
+
+
+def test_installed_share_has_config_launch_and_model():
+    share = Path(get_package_share_directory('dmv_sched'))
+    assert (share / 'config' / 'agent.yaml').is_file()
+    assert (share / 'launch' / 'team.launch.py').is_file()
+    assert (share / 'models' / 'surrogate_trace.onnx').is_file()
+    assert (share / 'models' / 'surrogate_trace.json').is_file()
