@@ -698,6 +698,19 @@ class AgentNode(Node):
         if n <= 3 or n % 1000 == 0:
             self.get_logger().warning(f'rejected ({reason}, #{n}): {detail}')
 
+    def latency_summary(self) -> dict[str, dict[str, float]]:
+        """p50/p99 wall latency [ms] of propagation and of measurement steps (last 5000)."""
+        out = {}
+        for key, samples in self.latency_ms.items():
+            if samples:
+                a = np.asarray(samples[-5000:])
+                out[key] = {
+                    'p50': float(np.percentile(a, 50)),
+                    'p99': float(np.percentile(a, 99)),
+                    'n': len(samples),
+                }
+        return out
+
     def all_counters(self) -> dict[str, int]:
         """Node and core counters together."""
         out = dict(self.counters)
@@ -723,11 +736,9 @@ class AgentNode(Node):
         else:
             st.level, st.message = DiagnosticStatus.OK, 'localizing'
         values = {k: str(v) for k, v in sorted(counters.items())}
-        for key, samples in self.latency_ms.items():
-            if samples:
-                a = np.asarray(samples[-5000:])
-                values[f'{key}_latency_p50_ms'] = f'{np.percentile(a, 50):.4f}'
-                values[f'{key}_latency_p99_ms'] = f'{np.percentile(a, 99):.4f}'
+        for key, lat in self.latency_summary().items():
+            values[f'{key}_latency_p50_ms'] = f'{lat["p50"]:.4f}'
+            values[f'{key}_latency_p99_ms'] = f'{lat["p99"]:.4f}'
         if self.core is not None:
             values['trace'] = f'{self.core.belief.trace:.6g}'
             values['stamp_s'] = f'{self.core.stamp_ns * 1e-9:.3f}'
@@ -765,8 +776,9 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 json.dumps(
                     {
-                        'agent': node.robot_id if hasattr(node, 'robot_id') else None,
+                        'agent': getattr(node, 'robot_id', None),
                         'counters': node.all_counters(),
+                        'latency_ms': node.latency_summary(),
                     }
                 ),
                 flush=True,

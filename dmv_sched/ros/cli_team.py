@@ -406,12 +406,15 @@ def run_team_over_dds(args) -> dict:
         if evaluation is None:
             raise TeamError('the evaluator wrote no report:\n' + team.output('evaluator')[-3000:])
         player_summary = _last_json(team.output('bag_player'), 'bag_player')
-        agents = {}
+        agents, latencies = {}, {}
         for name in team.procs:
             if name.startswith('agent'):
                 counters = _last_json(team.output(name), 'counters')
+                latency = _last_json(team.output(name), 'latency_ms')
                 if counters is not None:
                     agents[name] = counters
+                if latency is not None:
+                    latencies[name] = latency
     finally:
         team.stop(grace_s=5.0)
     return {
@@ -431,6 +434,7 @@ def run_team_over_dds(args) -> dict:
         'ros': evaluation,
         'player': player_summary,
         'agents': agents,
+        'latency_ms': latencies,
         'faults': {
             'killed_robot': kill_robot,
             'killed_at_wall_s': killed_at,
