@@ -197,6 +197,7 @@ def _ablation(args, dataset, distribution, out: Path, log) -> int:
         split_indices,
     )
 
+    nan = float('nan')
     sets = [get_feature_spec(s.strip()) for s in args.ablation.split(',') if s.strip()]
     train_range, eval_range = time_split(dataset, args.train_fraction)
     log(f'ablation: {", ".join(s.name for s in sets)}; generating the data once')
@@ -241,9 +242,9 @@ def _ablation(args, dataset, distribution, out: Path, log) -> int:
             )
             log(
                 f'  {spec.name:10s} seed {config.seed}: test R^2 {m_test["r2"]:.4f} '
-                f'(log {m_test["r2_log"]:.4f}) MAPE {m_test["mape_pct"]:.2f} % top-1 '
+                f'(log {m_test.get("r2_log", nan):.4f}) MAPE {m_test["mape_pct"]:.2f} % top-1 '
                 f'{m_test["top1_accuracy"]:.3f} | disjoint R^2 {m_held["r2"]:.4f} '
-                f'(log {m_held["r2_log"]:.4f}) MAPE {m_held["mape_pct"]:.2f} %'
+                f'(log {m_held.get("r2_log", nan):.4f}) MAPE {m_held["mape_pct"]:.2f} %'
             )
     summary = {}
     keys = (
@@ -259,7 +260,7 @@ def _ablation(args, dataset, distribution, out: Path, log) -> int:
     for spec in sets:
         mine = [r for r in rows if r['features'] == spec.name]
         summary[spec.name] = {
-            split: {key: float(np.mean([r[split][key] for r in mine])) for key in keys}
+            split: {key: float(np.mean([r[split].get(key, nan) for r in mine])) for key in keys}
             for split in ('test', 'disjoint_time')
         }
     print(f'{"features":10s} {"split":13s} ' + ' '.join(f'{k[:14]:>14s}' for k in keys))
