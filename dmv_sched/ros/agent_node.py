@@ -635,10 +635,12 @@ class AgentNode(Node):
     def on_get_belief(self, request, response):
         """Answer a teammate with our prior belief bel^-(t) at the stamp asked.
 
-        If we have not processed our own inputs up to that stamp yet (we lag behind
+        If inputs stamped before that time still wait in our buffer (we lag behind
         the requester), we answer ``not_ready`` unless the request allows a
         prediction; the requester retries, so the answer includes our own earlier
-        updates, as the offline engine's would. The callback never blocks.
+        updates, as the offline engine's would. With nothing pending before the stamp
+        the answer is our latest belief propagated to it, as offline. The callback
+        never blocks.
         """
         self.counters['belief_requests_served'] += 1
         requester = int(request.requester_id)
@@ -664,7 +666,7 @@ class AgentNode(Node):
                 'future_stamp',
                 f'stamp {t} ns is far ahead of robot {self.robot_id} ({self.processed_ns} ns)',
             )
-        if t > self.processed_ns:
+        if t > self.processed_ns and self._has_unprocessed_before(t):
             if not request.allow_prediction:
                 self.counters['refused_not_ready'] += 1
                 return self._refuse(
@@ -684,6 +686,12 @@ class AgentNode(Node):
         response.success = True
         response.message = ''
         return response
+
+    def _has_unprocessed_before(self, t: int) -> bool:
+        """True if inputs stamped before ``t`` wait in the buffer or in a step."""
+        if self.step is not None and self.step.stamp_ns < t:
+            return True
+        return bool(self.queue) and self.queue[0][0] < t
 
     @staticmethod
     def _refuse(response, code: str, detail: str):

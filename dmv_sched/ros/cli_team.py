@@ -85,7 +85,19 @@ def add_parser(subparsers, name: str, help_text: str):
         default=10.0,
         help='metadata broadcasts per second of message time (default 10)',
     )
-    p.add_argument('--belief-timeout', type=float, default=1.0, help='GetBelief timeout [s]')
+    p.add_argument(
+        '--belief-timeout',
+        type=float,
+        default=2.0,
+        help='GetBelief timeout [s wall] (default 2.0: replays run faster than real '
+        'time, so a lagging teammate needs more wall time than on a robot)',
+    )
+    p.add_argument(
+        '--belief-wait',
+        type=float,
+        default=0.6,
+        help='wait for a lagging teammate before accepting a prediction [s wall] (default 0.6)',
+    )
     p.add_argument(
         '--params-file', help='agent params file (default: config/agent.yaml of the package)'
     )
@@ -328,6 +340,8 @@ def run_team_over_dds(args) -> dict:
                 '-p',
                 f'belief_timeout:={args.belief_timeout}',
                 '-p',
+                f'belief_wait:={args.belief_wait}',
+                '-p',
                 f'start_time_ns:={t_start}',
                 '-p',
                 'random_seed:=0',
@@ -428,6 +442,7 @@ def run_team_over_dds(args) -> dict:
             'belief_form': args.belief_form,
             'metadata_rate': args.metadata_rate,
             'belief_timeout': args.belief_timeout,
+            'belief_wait': args.belief_wait,
             'start_time_ns': t_start,
             'ros_domain_id': team.env['ROS_DOMAIN_ID'],
         },

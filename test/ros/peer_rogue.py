@@ -58,14 +58,20 @@ class Rogue(Node):
         stamp(od.header.stamp, t)
         od.twist.linear.x = 0.1
         self.odom.publish(od)
-        bad = ((42, 0.01), (3, float('nan')), (3, -1.0), (3, 1e12))
+        bad = ((42, 0.01), (3, float('nan')), (3, -1.0), (3, 1e12), (3, 'position_cov'))
         if self.k % 2:  # a bad one on odd ticks, the valid one on even ticks
             bad_id, bad_trace = bad[(self.k // 2) % len(bad)]
             rogue = TraceMetadata()
             stamp(rogue.header.stamp, t)
             rogue.agent_id = bad_id
-            rogue.trace = bad_trace
-            rogue.variant = 'trace'
+            if bad_trace == 'position_cov':  # valid numbers, the other metadata variant
+                rogue.trace, rogue.variant, rogue.position_cov = (
+                    0.01,
+                    'position_cov',
+                    [0.01, 0.0, 0.01],
+                )
+            else:
+                rogue.trace, rogue.variant = bad_trace, 'trace'
             self.trace.publish(rogue)
         else:
             md = TraceMetadata()

@@ -54,6 +54,7 @@ def test_bad_teammate_data_is_rejected_and_counted(procs, mode, reason):
     assert c.get(reason, 0) >= 1, c
     assert c.get('rejected_metadata_foreign_id', 0) >= 1, c
     assert c.get('rejected_metadata_bad_trace', 0) >= 1, c
+    assert c.get('rejected_metadata_wrong_variant', 0) >= 1, c
     assert c.get('core_rejected_unknown_target', 0) >= 1, c
     # it kept localizing on its odometry throughout (~50 Hz for 6 s)
     assert c.get('core_propagations', 0) > 150, c

@@ -39,9 +39,17 @@ def team(procs, tmp_path, *extra, timeout=400):
     return json.loads(out.read_text())
 
 
-@pytest.mark.parametrize('scheduler', ['dnn', 'sg'])
-def test_team_matches_offline_engine(procs, tmp_path, scheduler):
-    rep = team(procs, tmp_path, '--scheduler', scheduler, '--compare')
+@pytest.mark.parametrize(
+    ('scheduler', 'variant'),
+    [
+        ('dnn', ()),
+        ('sg', ()),
+        # issue 7: exact merit from position_cov metadata, compact (5-number) beliefs
+        ('local_exact', ('--metadata-variant', 'position_cov', '--belief-form', 'compact')),
+    ],
+)
+def test_team_matches_offline_engine(procs, tmp_path, scheduler, variant):
+    rep = team(procs, tmp_path, '--scheduler', scheduler, *variant, '--compare')
     ros, off = rep['ros'], rep['offline']
     # accuracy: team position RMSE within 5% of the offline engine on the same bag
     assert rep['rmse_relative_difference'] < 0.05, (ros['rmse_position_m'], off['rmse_position_m'])
