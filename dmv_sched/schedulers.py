@@ -2,6 +2,14 @@
 
 The one factory the offline engine and the ROS agent node share, so both run
 the same scheduler objects (:mod:`dmv_sched.core.scheduling`).
+
+The ``dnn`` scheduler reads the metadata variant its model's feature set reads
+(the card's ``features``; :attr:`FeatureSpec.metadata`): the shipped
+``surrogate_trace`` model reads ``trace`` (the paper's scalar), the shipped
+``surrogate_position_cov`` model reads ``position_cov`` (the 3 numbers of the
+teammate's 2x2 position covariance). ``build_scheduler('dnn', metadata=V)``
+loads the shipped model of variant V unless ``model_path`` names another, and
+refuses a model whose features need metadata V does not provide.
 """
 
 from __future__ import annotations
@@ -12,30 +20,90 @@ from pathlib import Path
 import numpy as np
 
 from dmv_sched.core.belief import Belief
+from dmv_sched.core.errors import CoreError
 from dmv_sched.core.scheduling import Candidate, Scheduler, TracePredictor, make_scheduler
 
+#: metadata variant -> file name of the shipped default model that reads it
+DEFAULT_MODELS = {'trace': 'surrogate_trace.onnx', 'position_cov': 'surrogate_position_cov.onnx'}
 
-def surrogate_predictor(model_path: str | Path | None = None) -> tuple[TracePredictor, object]:
-    """A :data:`TracePredictor` on the ONNX surrogate (default: the shipped model).
 
-    Returns (predictor, surrogate); raises LearningError on a bad model file.
+def _as_list(v) -> list:
+    return v.tolist() if isinstance(v, np.ndarray) else [float(a) for a in v]
+
+
+def surrogate_predictor(
+    model_path: str | Path | None = None, metadata: str | None = None
+) -> tuple[TracePredictor, object]:
+    """A :data:`TracePredictor` on the ONNX surrogate.
+
+    Args:
+        model_path: the .onnx (with its card beside it); None: the shipped model of
+            ``metadata`` (:data:`DEFAULT_MODELS`; 'trace' when ``metadata`` is None too).
+        metadata: the metadata variant the teammates broadcast ('trace' or
+            'position_cov'); None: whatever the model reads.
+
+    Returns:
+        (predictor, surrogate). The predictor runs the surrogate's single-belief fast path
+        (:class:`~dmv_sched.learning.surrogate.SingleBeliefPredictor`): the same model
+        and features as ``Surrogate.predict_trace``, with the per-call overheads removed.
+
+    Raises:
+        LearningError: a bad model file or card; CoreError: the model's features read a
+        metadata variant other than ``metadata``.
     """
-    from dmv_sched.learning.surrogate import Surrogate
+    from dmv_sched.learning.surrogate import Surrogate, default_model_path
 
-    surrogate = Surrogate.load(model_path or None)
+    if model_path is None:
+        variant = metadata or 'trace'
+        if variant not in DEFAULT_MODELS:
+            raise CoreError(
+                f"metadata variant {variant!r} has no surrogate; choose 'trace' or 'position_cov'"
+            )
+        model_path = default_model_path(DEFAULT_MODELS[variant])
+    surrogate = Surrogate.load(model_path)
+    needs = surrogate.feature_spec.metadata
+    if metadata is not None and needs != metadata:
+        suggest = 'los_pc14' if metadata == 'position_cov' else 'los12'
+        raise CoreError(
+            f'surrogate {str(surrogate.path)!r} (features {surrogate.feature_spec.name!r}) reads '
+            f'{needs!r} metadata, but the teammates broadcast {metadata!r}; use metadata '
+            f'variant {needs!r} or a model trained for {metadata!r} '
+            f'(`dmv-sched train --features {suggest}`)'
+        )
+    fast = surrogate.single_belief_predictor()
+    pc = needs == 'position_cov'
 
     def predict(own: Belief, candidates: Sequence[Candidate]) -> np.ndarray:
-        R = np.array([c.R for c in candidates])
-        trace_j = np.array([c.trace for c in candidates], dtype=np.float64)
-        z = np.array([c.z for c in candidates])
-        return surrogate.predict_trace(own.x, own.P, R, trace_j, z)
+        z, R, meta = [], [], []
+        for c in candidates:
+            m = c.position_cov if pc else c.trace
+            if m is None:
+                raise CoreError(
+                    f'candidate {c.target_id} has no {needs} metadata; the surrogate needs it'
+                )
+            z.append(_as_list(c.z))
+            R.append(c.R.tolist())
+            meta.append(_as_list(m) if pc else m)
+        return fast(own.x, own.P, z, R, meta)
 
+    predict.metadata = needs  # type: ignore[attr-defined]
     return predict, surrogate
 
 
 def build_scheduler(
-    name: str, *, seed: int = 0, model_path: str | Path | None = None, metadata: str = 'trace'
+    name: str,
+    *,
+    seed: int = 0,
+    model_path: str | Path | None = None,
+    metadata: str = 'trace',
 ) -> Scheduler:
-    """The scheduler ``name`` (one of SCHEDULER_NAMES); ``dnn`` loads the surrogate."""
-    predictor = surrogate_predictor(model_path)[0] if name == 'dnn' else None
+    """The scheduler ``name`` (one of SCHEDULER_NAMES).
+
+    ``dnn`` loads ``model_path`` or, when None, the shipped model of ``metadata``
+    ('trace': surrogate_trace.onnx, 'position_cov': surrogate_position_cov.onnx), and
+    raises CoreError if the model's features read another metadata variant.
+    """
+    if name != 'dnn':
+        return make_scheduler(name, seed=seed, metadata=metadata)
+    predictor, _ = surrogate_predictor(model_path, metadata)
     return make_scheduler(name, predictor=predictor, seed=seed, metadata=metadata)

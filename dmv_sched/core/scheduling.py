@@ -124,10 +124,19 @@ class Scheduler:
 
 
 def _merit_true(own: Belief, candidates: Sequence[Candidate], X_j, P_j) -> NDArray[np.float64]:
-    Z = np.array([c.z for c in candidates])
+    """trace(P_i+) of each candidate's DMV update (the core's batched merit).
+
+    ``check=False``: every input is validated where it enters the product, so the
+    per-call validation would only repeat it. Beliefs are :class:`Belief` objects
+    (validated at construction; the agent node converts GetBelief answers with
+    ``Belief(...)``), metadata and measurement R are checked SPD by the agent node's
+    converters and come from validated noise models in the engine. The zero-range
+    check of the Jacobians always runs. No gate here, so z is not needed (trace(P+)
+    does not depend on it).
+    """
     R = np.array([c.R for c in candidates])
-    traces, _ = dmv_merit_batch(own.x, own.P, X_j, P_j, Z, R)
-    return np.asarray(traces, dtype=np.float64)
+    traces, _ = dmv_merit_batch(own.x, own.P, X_j, P_j, None, R, check=False)
+    return traces
 
 
 class SequentialGreedy(Scheduler):
@@ -183,12 +192,12 @@ class Learned(Scheduler):
     def rank(self, own, candidates, beliefs, remaining_budget):
         """Smallest predicted trace(P_i+) first (Eq. 8; not Alg. 1 line 8's argmax)."""
         merit = np.asarray(self.predictor(own, candidates), dtype=np.float64)
-        if merit.shape != (len(candidates),) or not np.all(np.isfinite(merit)):
+        if merit.shape != (len(candidates),) or not np.isfinite(merit).all():
             raise CoreError(
                 f'trace predictor returned {merit!r} for {len(candidates)} candidates; '
                 'expected that many finite values'
             )
-        return list(np.argsort(merit, kind='stable')), merit
+        return merit.argsort(kind='stable').tolist(), merit
 
 
 class MetadataHeuristic(Scheduler):

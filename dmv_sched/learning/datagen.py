@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dmv_sched.learning.errors import LearningError
-from dmv_sched.learning.features import FeatureSpec, build_features
+from dmv_sched.learning.features import FeatureSpec, build_features, get_feature_spec
 
 #: paper's measurement noise (range sigma [m], bearing sigma [rad])
 PAPER_R_SIGMAS = (0.147, 0.1)
@@ -140,7 +140,8 @@ class SampleSet:
         P_i: (n, 3, 3) prior covariance of i.
         R: (n, 2, 2) measurement covariance [m^2, rad^2].
         x_j: (n, 3) prior state of teammate j.
-        P_j: (n, 3, 3) prior covariance of j; only ``trace_j`` is a feature.
+        P_j: (n, 3, 3) prior covariance of j; only its metadata (``trace_j`` or
+            ``position_cov_j``) is a feature.
         z: (n, 2) measurement of j by i (range [m], bearing [rad]).
         y: (n,) label trace(P_i+) [m^2 + rad^2].
         omega: (n,) the DMV weight omega* of each update.
@@ -194,9 +195,20 @@ class SampleSet:
         """(n,) trace(P_i-), the prior trace of robot i."""
         return np.trace(self.P_i, axis1=1, axis2=2)
 
+    @property
+    def position_cov_j(self) -> np.ndarray:
+        """(n, 3) [Pxx, Pxy, Pyy] of P_j's position block, the position_cov metadata."""
+        return np.stack([self.P_j[:, 0, 0], self.P_j[:, 0, 1], self.P_j[:, 1, 1]], axis=1)
+
+    def metadata(self, variant: str) -> np.ndarray:
+        """The teammates' metadata in ``variant``: trace_j (n,) or position_cov_j (n, 3)."""
+        return self.position_cov_j if variant == 'position_cov' else self.trace_j
+
     def features(self, spec: str | FeatureSpec) -> np.ndarray:
         """(n, F) float32 feature rows of ``spec``."""
-        return build_features(spec, self.x_i, self.P_i, self.R, self.trace_j, self.z)
+        spec = get_feature_spec(spec)
+        meta = self.metadata(spec.metadata)
+        return build_features(spec, self.x_i, self.P_i, self.R, meta, self.z)
 
     def subset(self, index) -> SampleSet:
         """Rows ``index`` (slice, mask or indices); meta is shared."""

@@ -42,6 +42,16 @@ the traces span::
     10     rho_R = R01 / sqrt(R00 R11)
     11     log trace_j
 
+``los_pc14`` (v1), for the ``position_cov`` metadata variant: ``los12`` columns 0-10, then
+teammate j's 2x2 position covariance (the 3 numbers it broadcasts) taken into the same
+line-of-sight frame, ``C^T P_j,pos C``, in place of ``log trace_j``::
+
+    11-12  log Pj_ll, log Pj_aa            its variances along and across the line of sight
+    13     rho_j_la                        their correlation
+
+  For range-bearing measurements H_j has a zero heading column, so these three numbers
+  (with j's position) are all the DMV update reads of j.
+
 Normalization (zero mean, unit variance per column) is not done here: the first step of the
 exported ONNX graph is the training set's ``StandardScaler``, so callers pass these raw
 vectors. ``build_features`` is vectorized over the m candidates of one robot and returns
@@ -50,7 +60,8 @@ float32, the ONNX input type.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,6 +81,9 @@ class FeatureSpec:
         version: bumped whenever the meaning of a column changes.
         uses_z: whether the vector needs the measurement z (range, bearing).
         description: one line for model cards and ``--help``.
+        metadata: the teammate metadata variant the vector reads: ``'trace'`` (the
+            scalar trace(P_j-)) or ``'position_cov'`` (j's 2x2 position covariance,
+            [Pxx, Pxy, Pyy]).
 
     """
 
@@ -78,6 +92,7 @@ class FeatureSpec:
     version: int
     uses_z: bool
     description: str
+    metadata: str = 'trace'
 
     @property
     def n_features(self) -> int:
@@ -92,6 +107,7 @@ class FeatureSpec:
             'n_features': self.n_features,
             'names': list(self.names),
             'uses_z': self.uses_z,
+            'metadata': self.metadata,
             'description': self.description,
         }
 
@@ -126,6 +142,7 @@ class _Entry:
     spec: FeatureSpec
     build: Callable[..., np.ndarray]
     prior_trace: Callable[[np.ndarray], np.ndarray]
+    single: Callable[..., list[float]]
 
 
 # The builders take x (3,) or (m, 3), P (3, 3) or (m, 3, 3), R (2, 2) or (m, 2, 2), trace_j
@@ -150,7 +167,8 @@ def _paper16_z(x, P, R, trace_j, z):
     return np.concatenate([_paper16(x, P, R, trace_j, z), z[:, 0:1], _wrap(z[:, 1:2])], axis=1)
 
 
-def _los12(x, P, R, trace_j, z):
+def _los_common(x, P, R, z, n_cols: int):
+    """Columns 0-10 of the line-of-sight sets in a new (m, n_cols) array; and cos, sin 2 theta."""
     theta = x[..., 2] + z[:, 1]
     c2, s2 = np.cos(2.0 * theta), np.sin(2.0 * theta)
     c, s = np.cos(theta), np.sin(theta)
@@ -168,8 +186,8 @@ def _los12(x, P, R, trace_j, z):
     lp = c * b0 + s * b1
     ap = c * b1 - s * b0
     r00, r11 = R[..., 0, 0], R[..., 1, 1]
-    out = np.empty((trace_j.shape[0], 12), dtype=np.float64)
-    with np.errstate(invalid='ignore', divide='ignore'):  # checked once below
+    out = np.empty((z.shape[0], n_cols), dtype=np.float64)
+    with np.errstate(invalid='ignore', divide='ignore'):  # checked once by the caller
         out[:, 0] = np.log(a00 + a11 + pp)  # log trace(P_i)
         out[:, 1] = np.log(ll)
         out[:, 2] = np.log(aa)
@@ -181,20 +199,42 @@ def _los12(x, P, R, trace_j, z):
         out[:, 8] = np.log(r00)
         out[:, 9] = np.log(r11)
         out[:, 10] = 0.5 * (R[..., 0, 1] + R[..., 1, 0]) / np.sqrt(r00 * r11)
+    return out, c2, s2
+
+
+def _los12(x, P, R, trace_j, z):
+    out, _, _ = _los_common(x, P, R, z, 12)
+    with np.errstate(invalid='ignore', divide='ignore'):
         out[:, 11] = np.log(trace_j)
     if not np.isfinite(out).all():
         _explain_los12(out, P, R, trace_j, z)
     return out
 
 
-def _explain_los12(out, P, R, trace_j, z) -> None:
+def _los_pc14(x, P, R, pc_j, z):
+    out, c2, s2 = _los_common(x, P, R, z, 14)
+    # j's position block in the same line-of-sight frame
+    mean, half = 0.5 * (pc_j[:, 0] + pc_j[:, 2]), 0.5 * (pc_j[:, 0] - pc_j[:, 2])
+    dev = half * c2 + pc_j[:, 1] * s2
+    jll, jaa = mean + dev, mean - dev
+    jla = pc_j[:, 1] * c2 - half * s2
+    with np.errstate(invalid='ignore', divide='ignore'):
+        out[:, 11] = np.log(jll)
+        out[:, 12] = np.log(jaa)
+        out[:, 13] = jla / np.sqrt(jll * jaa)
+    if not np.isfinite(out).all():
+        _explain_los12(out, P, R, np.minimum(jll, jaa), z, meta_name='P_j position block')
+    return out
+
+
+def _explain_los12(out, P, R, trace_j, z, meta_name: str = 'trace_j') -> None:
     """Raise a LearningError naming the first non-positive input of a non-finite row."""
     row = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
     Pk = P if P.ndim == 2 else P[row]
     Rk = R if R.ndim == 2 else R[row]
     checks = (
         ('z range', z[row, 0]),
-        ('trace_j', trace_j[row]),
+        (meta_name, trace_j[row]),
         ('R00', Rk[0, 0]),
         ('R11', Rk[1, 1]),
         ('P_i yaw variance', Pk[2, 2]),
@@ -208,6 +248,90 @@ def _explain_los12(out, P, R, trace_j, z) -> None:
         f'{Pk.tolist()}'
     )
     raise LearningError(msg)
+
+
+# -- single-belief builders (the robot's hot path) -----------------------------------------
+# One own belief (x_i, P_i as Python lists) and m candidates (z, R, metadata as lists of
+# Python floats): plain float arithmetic in the same order as the vectorized builders above,
+# so the rows agree with them to float64 rounding (identical after the float32 cast, up to
+# the last bit of a transcendental function). numpy's per-call overhead (~1 us per ufunc)
+# dominates for the paper's m = 4; this costs ~1.5 us per candidate. No checks here: math
+# raises ValueError on a log or sqrt of a non-positive value, and the caller checks the rows
+# for finiteness and rebuilds them with build_features for the detailed diagnosis.
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap_f(a: float) -> float:
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+def _paper16_single(x, P, z, R, meta) -> list[float]:
+    head = [x[0], x[1], _wrap_f(x[2]), *P[0], *P[1], *P[2]]
+    out: list[float] = []
+    for Rk, tj in zip(R, meta, strict=True):
+        out += head
+        out += (Rk[0][0], Rk[0][1], Rk[1][1], tj)
+    return out
+
+
+def _paper16_z_single(x, P, z, R, meta) -> list[float]:
+    head = [x[0], x[1], _wrap_f(x[2]), *P[0], *P[1], *P[2]]
+    out: list[float] = []
+    for zk, Rk, tj in zip(z, R, meta, strict=True):
+        out += head
+        out += (Rk[0][0], Rk[0][1], Rk[1][1], tj, zk[0], _wrap_f(zk[1]))
+    return out
+
+
+def _los_single(x, P, z, R, meta, pc: bool) -> list[float]:
+    log, sqrt, cos, sin = math.log, math.sqrt, math.cos, math.sin
+    a00, a11, pp = P[0][0], P[1][1], P[2][2]
+    a01 = 0.5 * (P[0][1] + P[1][0])
+    b0, b1 = 0.5 * (P[0][2] + P[2][0]), 0.5 * (P[1][2] + P[2][1])
+    mean, half = 0.5 * (a00 + a11), 0.5 * (a00 - a11)
+    ltr, lpp, phi = log(a00 + a11 + pp), log(pp), x[2]
+    out: list[float] = []
+    for zk, Rk, mk in zip(z, R, meta, strict=True):
+        theta = phi + zk[1]
+        c2, s2 = cos(2.0 * theta), sin(2.0 * theta)
+        c, s = cos(theta), sin(theta)
+        dev = half * c2 + a01 * s2
+        ll = mean + dev
+        aa = mean - dev
+        la = a01 * c2 - half * s2
+        lp = c * b0 + s * b1
+        ap = c * b1 - s * b0
+        r00, r11 = Rk[0][0], Rk[1][1]
+        out += (
+            ltr,
+            log(ll),
+            log(aa),
+            lpp,
+            la / sqrt(ll * aa),
+            lp / sqrt(ll * pp),
+            ap / sqrt(aa * pp),
+            log(zk[0]),
+            log(r00),
+            log(r11),
+            0.5 * (Rk[0][1] + Rk[1][0]) / sqrt(r00 * r11),
+        )
+        if pc:
+            jm, jh = 0.5 * (mk[0] + mk[2]), 0.5 * (mk[0] - mk[2])
+            jdev = jh * c2 + mk[1] * s2
+            jll, jaa = jm + jdev, jm - jdev
+            out += (log(jll), log(jaa), (mk[1] * c2 - jh * s2) / sqrt(jll * jaa))
+        else:
+            out.append(log(mk))
+    return out
+
+
+def _los12_single(x, P, z, R, meta) -> list[float]:
+    return _los_single(x, P, z, R, meta, False)
+
+
+def _los_pc14_single(x, P, z, R, meta) -> list[float]:
+    return _los_single(x, P, z, R, meta, True)
 
 
 def _trace_paper(features: np.ndarray) -> np.ndarray:
@@ -246,6 +370,7 @@ _REGISTRY: dict[str, _Entry] = {
         ),
         _paper16,
         _trace_paper,
+        _paper16_single,
     ),
     'paper16+z': _Entry(
         FeatureSpec(
@@ -257,6 +382,7 @@ _REGISTRY: dict[str, _Entry] = {
         ),
         _paper16_z,
         _trace_paper,
+        _paper16_z_single,
     ),
     'los12': _Entry(
         FeatureSpec(
@@ -269,6 +395,21 @@ _REGISTRY: dict[str, _Entry] = {
         ),
         _los12,
         _trace_los,
+        _los12_single,
+    ),
+    'los_pc14': _Entry(
+        FeatureSpec(
+            'los_pc14',
+            (*_LOS12_NAMES[:11], 'log_Pj_ll', 'log_Pj_aa', 'rho_j_la'),
+            1,
+            True,
+            "los12 with the teammate's 2x2 position covariance (position_cov metadata) in "
+            'the line-of-sight frame (log variances, correlation) instead of log trace(P_j)',
+            'position_cov',
+        ),
+        _los_pc14,
+        _trace_los,
+        _los_pc14_single,
     ),
 }
 
@@ -308,7 +449,7 @@ def build_features(
     x_i: np.ndarray,
     P_i: np.ndarray,
     R: np.ndarray,
-    trace_j: np.ndarray,
+    meta_j: np.ndarray,
     z: np.ndarray | None = None,
 ) -> np.ndarray:
     """Feature rows of m candidates, one row per teammate j, float32 (m, F).
@@ -318,7 +459,9 @@ def build_features(
         x_i: (3,) prior state of robot i [m, m, rad], or (m, 3) per row (training data).
         P_i: (3, 3) its covariance, or (m, 3, 3).
         R: (2, 2) measurement covariance [m^2, rad^2], or (m, 2, 2) per candidate.
-        trace_j: (m,) ``trace(P_j-)`` of each candidate [m^2 + rad^2].
+        meta_j: each candidate's metadata in the set's variant (``spec.metadata``): (m,)
+            ``trace(P_j-)`` [m^2 + rad^2] for ``'trace'``; (m, 3) [Pxx, Pxy, Pyy] [m^2] of
+            j's position covariance for ``'position_cov'``.
         z: (m, 2) measurements (range [m], bearing [rad]) of each candidate; needed when
             ``spec.uses_z``, ignored otherwise.
 
@@ -331,8 +474,15 @@ def build_features(
 
     """
     entry = _REGISTRY[get_feature_spec(spec).name]
-    tj = np.asarray(trace_j, dtype=np.float64)
-    if tj.ndim != 1:
+    tj = np.asarray(meta_j, dtype=np.float64)
+    if entry.spec.metadata == 'position_cov':
+        if tj.ndim != 2 or tj.shape[1] != 3:
+            msg = (
+                f'position_cov metadata has shape {tj.shape}; expected (m, 3), '
+                '[Pxx, Pxy, Pyy] per candidate'
+            )
+            raise LearningError(msg)
+    elif tj.ndim != 1:
         msg = f'trace_j has shape {tj.shape}; expected (m,), one trace per candidate'
         raise LearningError(msg)
     m = tj.shape[0]
@@ -349,6 +499,22 @@ def build_features(
     else:
         zz = np.zeros((m, 2))
     return entry.build(x, P, Rm, tj, zz).astype(np.float32)
+
+
+def single_belief_builder(
+    spec: str | FeatureSpec,
+) -> Callable[[list, list, Sequence, Sequence, Sequence], list[float]]:
+    """The unchecked plain-float builder of ``spec`` for one own belief and m candidates.
+
+    The returned ``build(x_i, P_i, z, R, meta)`` takes Python lists (``x_i`` (3,), ``P_i``
+    3x3 nested, and per candidate ``z`` [range, bearing], ``R`` 2x2 nested and its
+    metadata: a float, or [Pxx, Pxy, Pyy] for a ``'position_cov'`` set) and returns the m
+    feature rows flattened row-major as float64 values, equal to :func:`build_features`'s
+    before its float32 cast. It validates nothing: it raises ValueError (math domain
+    error) on a log or square root of a non-positive value and may return NaN or inf; the
+    caller checks the rows and calls :func:`build_features` for a diagnosis.
+    """
+    return _REGISTRY[get_feature_spec(spec).name].single
 
 
 def prior_trace(spec: str | FeatureSpec, features: np.ndarray) -> np.ndarray:

@@ -29,7 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from dmv_sched.learning.errors import LearningError
-from dmv_sched.learning.features import FeatureSpec, build_features, prior_trace
+from dmv_sched.learning.features import (
+    FeatureSpec,
+    build_features,
+    prior_trace,
+    single_belief_builder,
+)
 
 #: file name of the shipped default model (its card has the same stem, ``.json``)
 DEFAULT_MODEL_FILE = 'surrogate_trace.onnx'
@@ -46,39 +51,39 @@ def card_path_for(model_path: str | Path) -> Path:
     return Path(model_path).with_suffix('.json')
 
 
-def default_model_candidates() -> list[Path]:
-    """Where the shipped model is looked for, in order.
+def default_model_candidates(file_name: str = DEFAULT_MODEL_FILE) -> list[Path]:
+    """Where the shipped model ``file_name`` is looked for, in order.
 
     First the package itself (``dmv_sched/models/`` via :mod:`importlib.resources`), then
     ``share/dmv_sched/models/`` of every prefix of ``AMENT_PREFIX_PATH``.
     """
     out: list[Path] = []
     try:
-        res = importlib.resources.files('dmv_sched').joinpath('models', DEFAULT_MODEL_FILE)
+        res = importlib.resources.files('dmv_sched').joinpath('models', file_name)
         if isinstance(res, Path):
             out.append(res)
     except (ModuleNotFoundError, TypeError):  # pragma: no cover - dmv_sched is importable
         pass
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         if prefix:
-            out.append(Path(prefix) / 'share' / 'dmv_sched' / 'models' / DEFAULT_MODEL_FILE)
+            out.append(Path(prefix) / 'share' / 'dmv_sched' / 'models' / file_name)
     return out
 
 
-def default_model_path() -> Path:
-    """The shipped model file.
+def default_model_path(file_name: str = DEFAULT_MODEL_FILE) -> Path:
+    """The shipped model file ``file_name`` (default: the trace surrogate).
 
     Raises:
         LearningError: found nowhere (the places searched are listed).
 
     """
-    candidates = default_model_candidates()
+    candidates = default_model_candidates(file_name)
     for path in candidates:
         if path.is_file():
             return path
     where = ', '.join(str(p) for p in candidates) or '(no candidate)'
     msg = (
-        f'the default surrogate {DEFAULT_MODEL_FILE!r} is not installed; looked in {where}. '
+        f'the default surrogate {file_name!r} is not installed; looked in {where}. '
         'Reinstall dmv_sched, or train one with `dmv-sched train --out DIR` and pass its path'
     )
     raise LearningError(msg)
@@ -299,6 +304,10 @@ class Surrogate:
         """Build the features of m candidates and predict; see ``build_features``."""
         return self.predict(build_features(self.feature_spec, x_i, P_i, R, trace_j, z))
 
+    def single_belief_predictor(self, max_rows: int = 24) -> SingleBeliefPredictor:
+        """A fast predictor of one own belief's m candidates (:class:`SingleBeliefPredictor`)."""
+        return SingleBeliefPredictor(self, max_rows)
+
     def __repr__(self) -> str:
         """Path, feature set and target transform."""
         return (
@@ -334,3 +343,109 @@ def _check_signature(session, spec: FeatureSpec, path: Path) -> None:
         found_out = [(o.name, o.type, list(o.shape)) for o in outputs]
         msg = f'surrogate {str(path)!r} has outputs {found_out}; expected one float output'
         raise LearningError(msg)
+
+
+class SingleBeliefPredictor:
+    """The robot's hot path: :meth:`Surrogate.predict_trace` for one own belief, faster.
+
+    It computes exactly what ``surrogate.predict(build_features(spec, x_i, P_i, R, meta, z))``
+    computes (the same ONNX graph through onnxruntime, the same float32 feature values up
+    to the last bit of a transcendental function), with the per-call overheads removed:
+
+    - features from plain floats (:func:`~dmv_sched.learning.features.single_belief_builder`)
+      instead of ~40 small numpy operations;
+    - written into a preallocated float32 buffer that an onnxruntime IOBinding (one per
+      row count m, with a preallocated output) reads in place: no input dict, no name
+      lookups, no allocation of the output tensor;
+    - one finiteness check of the rows; only when it fails (or the builder hits a log of
+      a non-positive value) are the features rebuilt by ``build_features`` and
+      ``Surrogate.predict``, which raise the detailed LearningError.
+
+    Not thread-safe (the buffers are shared between calls): one per robot / scheduler.
+    More than ``max_rows`` candidates go through the general path.
+    """
+
+    def __init__(self, surrogate: Surrogate, max_rows: int = 24) -> None:
+        """Allocate the buffers of up to ``max_rows`` candidates."""
+        spec = surrogate.feature_spec
+        self.surrogate = surrogate
+        self.max_rows = int(max_rows)
+        self._spec = spec
+        self._build = single_belief_builder(spec)
+        self._transform = surrogate.target_transform
+        self._session = surrogate._session
+        self._output = surrogate._outputs[0]
+        self._x = np.zeros((self.max_rows, spec.n_features), dtype=np.float32)
+        self._flat = self._x.reshape(-1)  # a view: writes go into _x
+        self._y = np.zeros((self.max_rows, 1), dtype=np.float32)
+        self._bindings: dict[int, object] = {}
+
+    def _binding(self, m: int):
+        import onnxruntime as ort
+
+        b = self._session.io_binding()
+        # views of the preallocated buffers; OrtValue reads and writes them in place
+        b.bind_ortvalue_input(INPUT_NAME, ort.OrtValue.ortvalue_from_numpy(self._x[:m]))
+        b.bind_ortvalue_output(self._output, ort.OrtValue.ortvalue_from_numpy(self._y[:m]))
+        self._bindings[m] = b
+        return b
+
+    def _general(self, x_i, P_i, z, R, meta) -> np.ndarray:
+        """The reference path (also the diagnosis of bad input)."""
+        s = self.surrogate
+        return s.predict(
+            build_features(
+                s.feature_spec,
+                np.asarray(x_i, dtype=np.float64),
+                np.asarray(P_i, dtype=np.float64),
+                np.asarray(R, dtype=np.float64),
+                np.asarray(meta, dtype=np.float64),
+                np.asarray(z, dtype=np.float64),
+            )
+        )
+
+    def __call__(
+        self,
+        x_i: np.ndarray,
+        P_i: np.ndarray,
+        z: list,
+        R: list,
+        meta: list,
+    ) -> np.ndarray:
+        """Predicted trace(P_i+) [m^2 + rad^2] of m candidates, float64 (m,).
+
+        Args:
+            x_i: (3,) robot i's prior state; P_i: (3, 3) its covariance.
+            z: per candidate [range m, bearing rad] (lists of floats).
+            R: per candidate its 2x2 noise covariance (nested lists).
+            meta: per candidate trace(P_j-), or [Pxx, Pxy, Pyy] for a position_cov model.
+
+        Raises:
+            LearningError: as :meth:`Surrogate.predict` (bad features or output).
+
+        """
+        m = len(z)
+        if m == 0 or m > self.max_rows:
+            return self._general(x_i, P_i, z, R, meta).reshape(m)
+        try:
+            vals = self._build(x_i.tolist(), P_i.tolist(), z, R, meta)
+            # an overflow of the float32 cast becomes inf (caught below), or raises
+            # RuntimeWarning where warnings are errors
+            self._flat[: len(vals)] = vals
+        except (ValueError, TypeError, OverflowError, RuntimeWarning):
+            return self._general(x_i, P_i, z, R, meta)  # raises, naming what is wrong
+        X = self._x[:m]
+        if not np.isfinite(X).all():
+            return self._general(x_i, P_i, z, R, meta)  # raises, naming row and column
+        binding = self._bindings.get(m)
+        self._session.run_with_iobinding(binding or self._binding(m))
+        raw = self._y[:m, 0].astype(np.float64)
+        if self._transform == 'log_ratio':
+            y = prior_trace(self._spec, X) * np.exp(raw)
+        elif self._transform == 'log':
+            y = np.exp(raw)
+        else:
+            y = raw
+        if not np.isfinite(y).all():
+            return self._general(x_i, P_i, z, R, meta)  # raises, naming the row
+        return y

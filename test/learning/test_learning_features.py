@@ -28,7 +28,10 @@ def candidates(rng, m):
 
 
 def test_registry_specs_are_consistent():
-    assert set(FEATURE_SETS) == {'paper16', 'paper16+z', 'los12'}
+    assert set(FEATURE_SETS) == {'paper16', 'paper16+z', 'los12', 'los_pc14'}
+    assert FEATURE_SETS['los_pc14'].n_features == 14
+    assert FEATURE_SETS['los_pc14'].metadata == 'position_cov'
+    assert FEATURE_SETS['los_pc14'].names[:11] == FEATURE_SETS['los12'].names[:11]
     assert FEATURE_SETS['paper16'].n_features == 16
     assert FEATURE_SETS['paper16+z'].n_features == 18
     assert FEATURE_SETS['los12'].n_features == 12
@@ -42,6 +45,8 @@ def test_registry_specs_are_consistent():
 def test_shapes_and_dtype(name):
     rng = np.random.default_rng(0)
     x, P, R, tj, z = candidates(rng, 7)
+    if FEATURE_SETS[name].metadata == 'position_cov':
+        tj = np.column_stack([tj, 0.1 * tj, 0.5 * tj])  # [Pxx, Pxy, Pyy], SPD
     f = build_features(name, x, P, R, tj, z)
     assert f.shape == (7, FEATURE_SETS[name].n_features)
     assert f.dtype == np.float32
@@ -103,6 +108,27 @@ def test_los12_is_invariant_to_the_world_frame(angle, dx, dy, seed):
     a = build_features('los12', x, P, R, tj, z)
     b = build_features('los12', x2, P2, R, tj, z)
     np.testing.assert_allclose(a, b, atol=2e-5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(angle=st.floats(-np.pi, np.pi), seed=st.integers(0, 2**31))
+def test_los_pc14_is_invariant_to_the_world_frame(angle, seed):
+    """Rotating the world rotates both position blocks; the LOS features do not change."""
+    rng = np.random.default_rng(seed)
+    x, P, R, _, z = candidates(rng, 4)
+    B = rng.normal(size=(4, 2, 2))
+    Pj = B @ B.transpose(0, 2, 1) + 0.05 * np.eye(2)
+    T = rotation_about_z(angle)
+    Pj2 = T[:2, :2] @ Pj @ T[:2, :2].T
+
+    def pc(M):
+        return np.stack([M[:, 0, 0], M[:, 0, 1], M[:, 1, 1]], axis=1)
+
+    a = build_features('los_pc14', x, P, R, pc(Pj), z)
+    b = build_features('los_pc14', T @ x + [0, 0, angle], T @ P @ T.T, R, pc(Pj2), z)
+    np.testing.assert_allclose(a, b, atol=2e-5)
+    with pytest.raises(LearningError, match=r'position_cov metadata has shape \(4,\)'):
+        build_features('los_pc14', x, P, R, np.ones(4), z)
 
 
 def test_errors():
