@@ -86,6 +86,7 @@ def run(args) -> int:
             compare=True,
             kill='',
             restart=None,
+            loops=1,
             log_dir=None,
         )
         t0 = time.monotonic()

@@ -182,6 +182,7 @@ class AgentNode(Node):
         self.newest_ns = 0
         self.watermark = 0
         self.stream_newest: dict[int, int] = {}
+        self.epoch_floor: tuple[int, float] | None = None
         self.last_input_wall = time.monotonic()
         self.step: MeasurementStep | None = None
         self.processed_ns = 0
@@ -256,8 +257,17 @@ class AgentNode(Node):
         if t_ns <= 0:
             self.counters['rejected_zero_stamp'] += 1
             return
+        jump = int(self.p['time_jump_threshold'] * 1e9)
+        if self.epoch_floor is not None:
+            target, until = self.epoch_floor
+            if time.monotonic() < until and t_ns > target + jump:
+                # backlog of the time before the jump still arriving on another topic
+                self.counters['dropped_after_time_jump'] += 1
+                return
+            if time.monotonic() >= until:
+                self.epoch_floor = None
         newest = self.stream_newest.get(kind)
-        if newest is not None and t_ns < newest - int(self.p['time_jump_threshold'] * 1e9):
+        if newest is not None and t_ns < newest - jump:
             self._time_jump(newest, t_ns)
         self.stream_newest[kind] = max(self.stream_newest.get(kind, 0), t_ns)
         if kind == _ODOM:
@@ -458,6 +468,8 @@ class AgentNode(Node):
         self.processed_ns = 0
         self.next_pose_ns = None
         self.stream_newest.clear()
+        # for a moment, drop inputs from before the jump still queued on other topics
+        self.epoch_floor = (t_ns, time.monotonic() + 2.0)
         if self.p['init_from_ground_truth'] and self.gt_sub is None:
             self.gt_sub = self.create_subscription(
                 PoseStamped, 'ground_truth', self.on_gt, INPUT_QOS

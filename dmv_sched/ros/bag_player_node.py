@@ -124,6 +124,7 @@ class BagPlayer(Node):
         tick_ns = int(1e9 / self.params['clock_rate'])
         self.wait_for_subscribers()
         time.sleep(self.params['start_delay'])
+        print('PLAYING', flush=True)  # the team runner times fault injection from here
         wall0 = time.monotonic()
         lag_max = 0.0
         for _ in range(self.params['loops']):

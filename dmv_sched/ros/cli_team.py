@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -119,6 +120,12 @@ def add_parser(subparsers, name: str, help_text: str):
         default=None,
         metavar='S',
         help='with --kill: restart the killed agent S wall seconds after the kill',
+    )
+    p.add_argument(
+        '--loops',
+        type=int,
+        default=1,
+        help='play the bag this many times (time jumps back at each restart)',
     )
     p.add_argument('--log-dir', help="keep every process's output here")
     return p
@@ -375,11 +382,16 @@ def run_team_over_dds(args) -> dict:
                 'start_delay:=3.0',
                 '-p',
                 'drain_time:=1.0',
+                '-p',
+                f'loops:={args.loops}',
             ],
         )
-        expected = dataset.duration_s() / args.rate + 90.0
+        expected = args.loops * dataset.duration_s() / args.rate + 90.0
         kill_robot, kill_after = _parse_kill(args.kill, robots)
+        play0 = None  # wall time playback started (fault times count from there)
         while player.poll() is None:
+            if play0 is None and 'PLAYING' in team.output('bag_player'):
+                play0 = time.monotonic()
             if time.monotonic() - wall0 > expected:
                 raise TeamError(
                     f'the bag player did not finish within {expected:.0f} s; logs in {log_dir}'
@@ -393,7 +405,7 @@ def run_team_over_dds(args) -> dict:
                     raise TeamError(
                         f'{name} exited with {proc.returncode}:\n' + team.output(name)[-3000:]
                     )
-            now = time.monotonic() - wall0
+            now = time.monotonic() - (play0 if play0 is not None else math.inf)
             if kill_robot and killed_at is None and now >= kill_after:
                 team.signal(f'agent{kill_robot}', signal.SIGKILL)
                 killed_at = now

@@ -55,6 +55,7 @@ class EvaluatorNode(Node):
         self.gt: dict[int, list[tuple[int, float, float, float]]] = {r: [] for r in self.team}
         self.decisions: list[Decision] = []
         self.step_wall_ms: list[float] = []
+        self.detail: list[list] = []
         self.counters: Counter[str] = Counter()
         self.last_stamp = 0
         self.first_stamp = 0
@@ -110,6 +111,9 @@ class EvaluatorNode(Node):
 
     def on_decision(self, r: int, m: ScheduleDecision) -> None:
         """Record one scheduling decision's accounting."""
+        self.detail.append(
+            [convert.stamp_ns(m.header.stamp) * 1e-9, r, list(m.candidates), list(m.chosen)]
+        )
         self.decisions.append(
             Decision(
                 robot=r,
@@ -183,6 +187,7 @@ class EvaluatorNode(Node):
             out['step_wall_ms_p50'] = float(np.percentile(wall, 50))
             out['step_wall_ms_p99'] = float(np.percentile(wall, 99))
         out['counters'] = dict(sorted(self.counters.items()))
+        out['decisions_detail'] = self.detail  # [stamp s, robot, candidates, chosen]
         out['message_time_s'] = (self.last_stamp - self.first_stamp) * 1e-9
         series = metrics.get('series') or {}
         if 't_s' in series:

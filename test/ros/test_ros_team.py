@@ -78,3 +78,33 @@ def test_killed_agent_is_skipped_and_the_run_completes(procs, tmp_path):
     per = ros['per_robot']
     for r in ('1', '2', '4', '5'):
         assert per[r]['rmse_position_m'] < 1.0
+
+
+def test_restarted_agent_is_used_again(procs, tmp_path):
+    rep = team(procs, tmp_path, '--scheduler', 'sg', '--kill', '3@4', '--restart', '2.5')
+    assert rep['faults']['restarted_at_wall_s'] is not None
+    # the restarted agent re-initialized from its documented prior (ground truth here)
+    assert rep['agents']['agent3_restarted']['initializations'] == 1
+    detail = rep['ros']['decisions_detail']  # [stamp s, robot, candidates, chosen]
+    t3 = sorted(d[0] for d in detail if d[1] != 3 and 3 in d[3])
+    assert t3, 'robot 3 was never chosen'
+    gaps = [(b - a, a) for a, b in zip(t3, t3[1:], strict=False)]
+    gap, at = max(gaps)
+    # while it was gone the others did not choose it (a gap of several seconds of data
+    # time while decisions went on) ...
+    assert gap >= 5.0, gaps[-5:]
+    others = [d for d in detail if at < d[0] < at + gap and d[1] != 3]
+    assert len(others) >= 10
+    # ... and once its metadata was fresh again they chose it again
+    assert t3[-1] > at + gap - 1e-9
+
+
+def test_time_jump_back_resets_cleanly(procs, tmp_path):
+    rep = team(procs, tmp_path, '--scheduler', 'sg', '--loops', '2', timeout=600)
+    for name in ('agent1', 'agent2', 'agent3', 'agent4', 'agent5'):
+        c = rep['agents'][name]
+        assert c.get('time_jump_resets', 0) >= 1, (name, c)
+        assert c.get('initializations', 0) == 2, (name, c)
+    # the evaluator scores the first loop; the estimate did not diverge
+    assert rep['ros']['rmse_position_m'] < 0.5
+    assert rep['player']['messages'] > 80000
