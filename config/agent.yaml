@@ -25,7 +25,7 @@
     # Timeout of one GetBelief request [s]; on timeout the next best teammate is tried.
     belief_timeout: 1.0
     # Length of the own-belief history kept to answer GetBelief for past stamps [s].
-    belief_history: 5.0
+    belief_history: 20.0
     # Odometry linear-velocity noise: sigma_v = alpha_v * |v| [m/s per m/s].
     alpha_v: 2.253
     # Floor of sigma_v [m/s].

@@ -115,7 +115,7 @@ class AgentConfig:
     gate: Gate | None = field(default_factory=Gate)
     use_landmarks: bool = False
     landmarks: Mapping[int, Landmark] = field(default_factory=dict)
-    history_ns: int = 5_000_000_000
+    history_ns: int = 20_000_000_000
     metadata_max_age_ns: int = 2_000_000_000
     late_tolerance_ns: int = 200_000_000
     metadata_period_ns: int = 0

@@ -173,7 +173,7 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         'belief_history',
-        5.0,
+        20.0,
         'Length of the own-belief history kept to answer GetBelief for past stamps [s].',
         at_least(0.0, strict=True),
     ),
