@@ -718,6 +718,13 @@ class AgentNode(Node):
         if n <= 3 or n % 1000 == 0:
             self.get_logger().warning(f'rejected ({reason}, #{n}): {detail}')
 
+    def final_belief(self) -> dict | None:
+        """The latest belief (JSON-ready), or None before initialization."""
+        if self.core is None:
+            return None
+        b = self.core.belief
+        return {'stamp_ns': b.stamp_ns, 'x': b.x.tolist(), 'P': b.P.tolist()}
+
     def latency_summary(self) -> dict[str, dict[str, float]]:
         """p50/p99 wall latency [ms] of propagation and of measurement steps (last 5000)."""
         out = {}
@@ -774,6 +781,18 @@ def _replace(cfg: AgentConfig, **changes) -> AgentConfig:
     return dataclasses.replace(cfg, **changes)
 
 
+def _rss_mb() -> float | None:
+    """Resident memory of this process [MiB] (Linux), for the final report."""
+    try:
+        with open('/proc/self/status') as f:
+            for line in f:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``ros2 run dmv_sched agent``."""
     argv = list(sys.argv if argv is None else argv)
@@ -799,6 +818,8 @@ def main(argv: list[str] | None = None) -> int:
                         'agent': getattr(node, 'robot_id', None),
                         'counters': node.all_counters(),
                         'latency_ms': node.latency_summary(),
+                        'belief': node.final_belief(),
+                        'rss_mb': _rss_mb(),
                     }
                 ),
                 flush=True,

@@ -1,6 +1,7 @@
 """Test peer: feeds robot 1 and impersonates a bad robot 3.
 
-Usage: peer_rogue.py MODE [SECONDS] with MODE one of nan_belief, non_pd_belief.
+Usage: peer_rogue.py MODE [SECONDS] with MODE one of nan_belief, non_pd_belief,
+clean (odometry only), flood (odometry plus thousands of bad metadata per second).
 It publishes robot 1's odometry (50 Hz) and one ground-truth pose, robot 3's
 metadata (valid) plus metadata from a foreign id 42 and absurd traces, robot 1's
 measurements of robot 3 and of an unknown robot 9 (every 0.5 s), and serves
@@ -40,6 +41,7 @@ class Rogue(Node):
         best = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.trace = self.create_publisher(TraceMetadata, '/robot3/trace', best)
         self.create_service(GetBelief, '/robot3/get_belief', self.on_get_belief)
+        self.flood = self.create_publisher(TraceMetadata, '/robot3/trace', 1000)
         self.k = 0
         self.served = 0
 
@@ -48,6 +50,9 @@ class Rogue(Node):
 
     def tick(self) -> None:
         t = self.t()
+        if self.mode in ('clean', 'flood'):
+            self.tick_dead_reckoning(t)
+            return
         if self.k == 0:
             gt = PoseStamped()
             stamp(gt.header.stamp, t)
@@ -93,6 +98,30 @@ class Rogue(Node):
                 m.bearing = 0.3
                 arr.measurements.append(m)
             self.meas.publish(arr)
+        self.k += 1
+
+    def tick_dead_reckoning(self, t: int) -> None:
+        """Robot 1's odometry (deterministic), and in flood mode 100 bad metadata per tick."""
+        if self.k == 0:
+            gt = PoseStamped()
+            stamp(gt.header.stamp, t)
+            gt.pose.orientation.w = 1.0
+            self.gt.publish(gt)
+        od = TwistStamped()
+        stamp(od.header.stamp, t)
+        od.twist.linear.x = 0.2 + 0.1 * ((self.k // 50) % 3)
+        od.twist.angular.z = 0.3 * ((self.k // 80) % 2) - 0.1
+        self.odom.publish(od)
+        if self.mode == 'flood':
+            for n in range(100):  # 5,000 per second at 50 Hz ticks
+                rogue = TraceMetadata()
+                kind = n % 5
+                stamp(rogue.header.stamp, t + (10**12 if kind == 4 else 0))  # far future
+                rogue.agent_id = 40 + n if kind == 0 else 3
+                rogue.trace = (float('nan'), -1.0, 1e12, 0.01, 0.01)[kind] if kind else 0.01
+                rogue.variant = 'position_cov' if kind == 3 else 'trace'
+                rogue.position_cov = [0.01, 1.0, 0.01] if kind == 3 else []
+                self.flood.publish(rogue)
         self.k += 1
 
     def on_get_belief(self, request, response):

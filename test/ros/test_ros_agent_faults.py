@@ -81,3 +81,50 @@ def test_bad_parameters_refuse_to_start(procs, args, expected):
     out, err = agent.communicate(timeout=60)
     assert agent.returncode == 1, (out, err)
     assert expected in err, err
+
+
+def _dead_reckoning_run(procs, mode: str) -> tuple[dict, dict]:
+    agent = procs.start(
+        [
+            str(AGENT),
+            '--ros-args',
+            '-r',
+            '__ns:=/robot1',
+            '-p',
+            'team:=[1,3]',
+            '-p',
+            'scheduler:=sg',
+            '-p',
+            'metadata_rate:=0.0',
+        ]
+    )
+    rogue = procs.start([sys.executable, str(HERE / 'peer_rogue.py'), mode, '5'])
+    _, rerr = rogue.communicate(timeout=90)
+    assert rogue.returncode == 0, rerr
+    agent.send_signal(signal.SIGINT)
+    out, err = agent.communicate(timeout=30)
+    assert agent.returncode == 0, err
+    for line in reversed(out.splitlines()):
+        if line.startswith('{') and '"counters"' in line:
+            rep = json.loads(line)
+            return rep, rep['counters']
+    raise AssertionError(out[-2000:])
+
+
+def test_rogue_flood_changes_nothing_and_memory_stays_bounded(procs):
+    clean, _ = _dead_reckoning_run(procs, 'clean')
+    flood, c = _dead_reckoning_run(procs, 'flood')
+    # 25,000 bad messages were sent; the latest-only metadata QoS lets DDS drop most of
+    # them before the node (that is what bounds the agent), and every one that reached
+    # the node was rejected and counted by reason
+    rejected = {k: v for k, v in c.items() if k.startswith('rejected_metadata')}
+    assert sum(rejected.values()) > 100, rejected
+    for reason in ('foreign_id', 'bad_trace', 'future_stamp', 'wrong_variant'):
+        assert c.get(f'rejected_metadata_{reason}', 0) >= 1, (reason, rejected)
+    assert c.get('metadata_received', 0) == 0, c  # nothing got on the board
+    # the estimate is exactly the clean run's (same odometry, nothing let in)
+    a, b = clean['belief'], flood['belief']
+    assert a['stamp_ns'] == b['stamp_ns']
+    assert a['x'] == b['x'] and a['P'] == b['P']
+    # bounded: the flood did not grow the process
+    assert flood['rss_mb'] - clean['rss_mb'] < 20.0, (clean['rss_mb'], flood['rss_mb'])
