@@ -40,7 +40,10 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str, help_text: str
     p.add_argument(
         '--schedulers',
         default='dnn,sg,optimal,metadata,random,all,none',
-        help='comma-separated names (default: %(default)s); also local_exact',
+        help='comma-separated names (default: %(default)s); also local_exact. A name may '
+        'carry options after colons: trace / position_cov (metadata variant), full / compact '
+        '(belief form), model=PATH or model=STEM of a shipped model (dnn), e.g. '
+        'local_exact:compact, dnn:position_cov, dnn:model=surrogate_paper16',
     )
     p.add_argument('--q', type=int, default=2, help='measurement budget per step (default 2)')
     p.add_argument(
@@ -93,6 +96,13 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str, help_text: str
     )
     p.add_argument(
         '--belief-form', choices=('full', 'compact'), default='full', help='belief transfer form'
+    )
+    p.add_argument(
+        '--metadata-variant',
+        choices=('auto', 'trace', 'position_cov'),
+        default='auto',
+        help='what teammates broadcast: trace (1 number) or position_cov (3); a scheduler '
+        'reading the other variant is refused. auto (default): each scheduler gets its own',
     )
     p.add_argument(
         '--no-oracle',
@@ -189,6 +199,55 @@ def format_table(report: dict) -> str:
     return '\n'.join(lines)
 
 
+def frontier_rows(report: dict) -> list[dict]:
+    """Per scheduler: payload, trace ratio to optimal, CPU, ... (the frontier's points)."""
+    rows = []
+    for name, s in report['schedulers'].items():
+        rows.append(
+            {
+                'scheduler': name,
+                'metadata': s.get('metadata_variant'),
+                'beliefs': s.get('belief_form'),
+                'floats': s.get('payload_floats_per_step'),
+                'bytes': s.get('bytes_per_step'),
+                'trace_ratio': s.get('trace_ratio_to_optimal'),
+                'trace_ratio_sd': s.get('spread', {}).get('trace_ratio_to_optimal'),
+                'top1': s.get('top1_rate'),
+                'agree_sg': s.get('agree_sg'),
+                'cpu_us': s.get('sched_cpu_us_per_decision'),
+                'rmse': s.get('rmse_position_m'),
+            }
+        )
+    return rows
+
+
+def format_frontier(report: dict) -> str:
+    """The communication / accuracy / compute frontier as a Markdown table."""
+    lines = [
+        '| scheduler | metadata | beliefs | floats/step | bytes/step | trace/optimal | top-1 '
+        '| agree sg | CPU us/decision | RMSE pos [m] |',
+        '|---|---|---|---:|---:|---:|---:|---:|---:|---:|',
+    ]
+    for r in frontier_rows(report):
+        meta = r['metadata'] if parse_metadata_reads(r['scheduler']) else '-'
+        tr = _fmt(r['trace_ratio'], None, 5)
+        if r['trace_ratio_sd']:
+            tr += f' ± {r["trace_ratio_sd"]:.4f}'
+        lines.append(
+            f'| {r["scheduler"]} | {meta} | {r["beliefs"]} | {_fmt(r["floats"], None, 4)} | '
+            f'{_fmt(r["bytes"], None, 4)} | {tr} | {_fmt(r["top1"], None, 3)} | '
+            f'{_fmt(r["agree_sg"], None, 3)} | {_fmt(r["cpu_us"], None, 3)} | '
+            f'{_fmt(r["rmse"], None, 4)} |'
+        )
+    return '\n'.join(lines)
+
+
+def parse_metadata_reads(label: str) -> bool:
+    """True if the scheduler of ``label`` reads teammate metadata."""
+    name = label.split(':')[0]
+    return name in ('dnn', 'metadata', 'local_exact')
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the comparison; print the table; write JSON and plots."""
     from dmv_sched.evaluation.compare import Comparison, check_schedulers, default_start_s, evaluate
@@ -209,6 +268,7 @@ def run(args: argparse.Namespace) -> int:
         landmark_noise=_noise(args.landmark_noise),
         model_path=args.model,
         belief_form=args.belief_form,
+        metadata_variant=None if args.metadata_variant == 'auto' else args.metadata_variant,
         oracle=not args.no_oracle,
         jobs=args.jobs,
     )
@@ -254,6 +314,9 @@ def run(args: argparse.Namespace) -> int:
     report['window_start_s'] = start
     report['window_note'] = why
     print(format_table(report))
+    if len(names) >= 3 and spec.oracle:
+        print()
+        print(format_frontier(report))
     sur = report.get('surrogate', {})
     if sur.get('r2') is not None:
         print(

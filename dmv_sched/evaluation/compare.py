@@ -59,6 +59,7 @@ FIGURES = (
     'agree_optimal_clear',
     'clear_decisions',
     'gated_decisions',
+    'top1_rate',
     'decisions',
     'candidates_per_decision',
     'merit_r2',
@@ -66,20 +67,83 @@ FIGURES = (
 )
 
 
+#: Figures that are {m: value} dicts (aggregated per key m).
+BY_M_FIGURES = ('payload_floats_per_step_by_m', 'decisions_by_m')
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One scheduler configuration of a comparison, parsed from its label.
+
+    Label syntax: ``NAME[:OPTION]...`` with NAME one of :data:`SCHEDULER_NAMES` and
+    options ``trace`` / ``position_cov`` (metadata variant), ``full`` / ``compact``
+    (belief form), ``model=PATH`` or ``model=STEM`` (a shipped model, e.g.
+    ``model=surrogate_paper16``; ``dnn`` only). E.g. ``local_exact:compact``,
+    ``dnn:position_cov``, ``dnn:model=surrogate_paper16``.
+
+    Attributes:
+        label: the text, the entry's key in reports.
+        name: the scheduler.
+        metadata_variant, belief_form, model: None where the label does not say.
+    """
+
+    label: str
+    name: str
+    metadata_variant: str | None = None
+    belief_form: str | None = None
+    model: str | None = None
+
+
+def parse_entry(label: str) -> Entry:
+    """The :class:`Entry` of ``label`` (EvaluationError naming what is wrong)."""
+    name, *opts = label.strip().split(':')
+    if name not in SCHEDULER_NAMES:
+        raise EvaluationError(
+            f'unknown scheduler(s) {name!r} (in {label!r}); '
+            f'choose from {", ".join(SCHEDULER_NAMES)}'
+        )
+    variant = form = model = None
+    for opt in opts:
+        if opt in ('trace', 'position_cov'):
+            variant = opt
+        elif opt in ('full', 'compact'):
+            form = opt
+        elif opt.startswith('model=') and name == 'dnn' and len(opt) > 6:
+            model = _resolve_model(opt[6:])
+        else:
+            raise EvaluationError(
+                f'scheduler option {opt!r} in {label!r} is not one of trace, position_cov, '
+                'full, compact, model=PATH (dnn only)'
+            )
+    return Entry(label.strip(), name, variant, form, model)
+
+
+def _resolve_model(text: str) -> str:
+    """A model path, or the stem of a shipped model (``surrogate_paper16``)."""
+    if '/' in text or text.endswith('.onnx'):
+        return text
+    from dmv_sched.learning.surrogate import default_model_path
+
+    return str(default_model_path(f'{text}.onnx'))
+
+
 @dataclass(frozen=True)
 class Comparison:
     """What to compare.
 
     Attributes:
-        schedulers: scheduler names (:data:`SCHEDULER_NAMES`), run in this order.
+        schedulers: scheduler labels (:class:`Entry`: a name of :data:`SCHEDULER_NAMES`,
+            optionally with options), run in this order.
         q: measurement budget per step (>= 1).
         seeds: number of seeds N (>= 1); seeds are 0 .. N-1.
         synthetic_rate_hz: synthesize inter-robot measurements at this rate (None: real ones).
         sensing_range_m: maximum distance of a synthesized measurement (None: unlimited).
         landmarks_for: robots fusing landmark measurements.
         motion_noise, meas_noise, landmark_noise: the filter's noise models.
-        model_path: ONNX surrogate for ``dnn`` (None: the shipped one).
-        belief_form: 'full' or 'compact' belief transfers.
+        model_path: ONNX surrogate for ``dnn`` (None: the shipped one of its variant).
+        belief_form: 'full' or 'compact' belief transfers (unless a label says).
+        metadata_variant: 'trace' or 'position_cov' for every scheduler (a scheduler
+            reading the other is refused); None: each reads its own (unless a label says).
         oracle: compute the per-decision references (SG, optimal, true merits).
         jobs: worker processes (1: in this process).
     """
@@ -95,6 +159,7 @@ class Comparison:
     landmark_noise: MeasurementNoise | None = LANDMARK_NOISE
     model_path: str | None = None
     belief_form: str = 'full'
+    metadata_variant: str | None = None
     oracle: bool = True
     jobs: int = 1
 
@@ -117,23 +182,38 @@ class Comparison:
             )
 
     def engine_config(self, scheduler: str, seed: int) -> EngineConfig:
-        """The engine configuration of one run."""
+        """The engine configuration of one run of the entry labelled ``scheduler``.
+
+        Raises EvaluationError when the entry's scheduler reads another metadata variant
+        than the one given (``metadata_variant`` or the label's).
+        """
+        e = parse_entry(scheduler)
+        if (
+            e.metadata_variant
+            and self.metadata_variant
+            and e.metadata_variant != (self.metadata_variant)
+        ):
+            raise EvaluationError(
+                f'{e.label!r} asks for {e.metadata_variant!r} metadata but --metadata-variant '
+                f'is {self.metadata_variant!r}'
+            )
         return EngineConfig(
-            scheduler=scheduler,
+            scheduler=e.name,
             q=self.q,
             seed=seed,
             landmarks_for=self.landmarks_for,
-            belief_form=self.belief_form,
+            metadata_variant=e.metadata_variant or self.metadata_variant,
+            belief_form=e.belief_form or self.belief_form,
             motion_noise=self.motion_noise,
             meas_noise=self.meas_noise,
             landmark_noise=self.landmark_noise,
             oracle=self.oracle,
-            model_path=self.model_path,
+            model_path=(e.model or self.model_path) if e.name == 'dnn' else None,
         )
 
     def seed_dependent(self, scheduler: str) -> bool:
         """True if a run of ``scheduler`` changes with the seed."""
-        return self.synthetic_rate_hz is not None or scheduler == 'random'
+        return self.synthetic_rate_hz is not None or parse_entry(scheduler).name == 'random'
 
 
 def check_schedulers(names: Sequence[str]) -> tuple[str, ...]:
@@ -141,7 +221,7 @@ def check_schedulers(names: Sequence[str]) -> tuple[str, ...]:
     names = tuple(names)
     if not names:
         raise EvaluationError(f'no scheduler given; choose from {", ".join(SCHEDULER_NAMES)}')
-    bad = [n for n in names if n not in SCHEDULER_NAMES]
+    bad = [n for n in names if n.split(':')[0] not in SCHEDULER_NAMES]
     if bad:
         raise EvaluationError(
             f'unknown scheduler(s) {", ".join(repr(b) for b in bad)}; '
@@ -149,6 +229,8 @@ def check_schedulers(names: Sequence[str]) -> tuple[str, ...]:
         )
     if len(set(names)) != len(names):
         raise EvaluationError(f'scheduler names repeat: {",".join(names)}')
+    for n in names:
+        parse_entry(n)
     return names
 
 
@@ -193,7 +275,9 @@ def _run_one(job: tuple[str, int]) -> dict:
             'robots': series.get('robots', {}),
         },
     }
-    if name == 'dnn':
+    out['metadata_variant'] = res.config.metadata_variant
+    out['belief_form'] = res.config.belief_form
+    if res.config.scheduler == 'dnn':
         pairs = [
             (p, t)
             for d in res.decisions
@@ -229,11 +313,13 @@ def evaluate(
                 f'--landmarks-for names robot {rid}; {dataset.name!r} has robots '
                 f'{list(dataset.robot_ids)}'
             )
-    if 'dnn' in spec.schedulers:
-        # fail fast (here, not in a worker) on a missing or bad model
-        from dmv_sched.schedulers import surrogate_predictor
+    # fail fast (here, not in a worker): variant mismatches, missing or bad models
+    for label in spec.schedulers:
+        cfg = spec.engine_config(label, 0)
+        if cfg.scheduler == 'dnn':
+            from dmv_sched.schedulers import surrogate_predictor
 
-        surrogate_predictor(spec.model_path)
+            surrogate_predictor(cfg.model_path, cfg.metadata_variant)
     jobs = []
     for name in spec.schedulers:
         n = spec.seeds if spec.seed_dependent(name) else 1
@@ -276,9 +362,10 @@ def evaluate(
         'schedulers': {n: _aggregate(runs) for n, runs in by_name.items()},
         'wall_s': round(time.perf_counter() - wall0, 2),
     }
-    pairs = [r['merit_pairs'] for r in results if 'merit_pairs' in r]
+    dnn_label = next((n for n in spec.schedulers if parse_entry(n).name == 'dnn'), None)
+    pairs = [r['merit_pairs'] for r in results if r['scheduler'] == dnn_label]
     merit_pairs = np.concatenate(pairs) if pairs else np.zeros((0, 2))
-    report['surrogate'] = _surrogate_json(spec, merit_pairs)
+    report['surrogate'] = _surrogate_json(spec, dnn_label, merit_pairs)
     return report, {'runs': by_name, 'merit_pairs': merit_pairs}
 
 
@@ -296,6 +383,17 @@ def _config_json(spec: Comparison) -> dict:
 
 def _aggregate(runs: list[dict]) -> dict:
     out: dict[str, object] = {'runs': len(runs)}
+    for key in ('metadata_variant', 'belief_form'):
+        out[key] = runs[0].get(key) if runs else None
+    for key in BY_M_FIGURES:
+        per_m: dict[str, list[float]] = {}
+        for r in runs:
+            for m, v in (r['summary'].get(key) or {}).items():
+                per_m.setdefault(m, []).append(float(v))
+        if per_m:
+            out[key] = {
+                m: float(np.mean(v)) for m, v in sorted(per_m.items(), key=lambda kv: int(kv[0]))
+            }
     spread: dict[str, float | None] = {}
     for key in FIGURES:
         vals = [r['summary'].get(key) for r in runs]
@@ -331,14 +429,17 @@ def _aggregate(runs: list[dict]) -> dict:
     return out
 
 
-def _surrogate_json(spec: Comparison, pairs: np.ndarray) -> dict:
+def _surrogate_json(spec: Comparison, label: str | None, pairs: np.ndarray) -> dict:
     out: dict[str, object] = {'r2': None, 'n': int(len(pairs))}
-    if 'dnn' not in spec.schedulers:
+    if label is None:
         out['note'] = "'dnn' did not run"
         return out
     from dmv_sched.learning.surrogate import default_model_path
+    from dmv_sched.schedulers import DEFAULT_MODELS
 
-    out['model'] = str(spec.model_path or default_model_path())
+    cfg = spec.engine_config(label, 0)
+    out['scheduler'] = label
+    out['model'] = str(cfg.model_path or default_model_path(DEFAULT_MODELS[cfg.metadata_variant]))
     if len(pairs):
         pred, actual = pairs[:, 0], pairs[:, 1]
         out['r2'] = _r2(actual, pred)

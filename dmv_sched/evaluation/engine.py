@@ -76,7 +76,9 @@ class EngineConfig:
         q: measurement budget per step.
         seed: seed of the random scheduler (robot i uses seed * 1000 + i).
         landmarks_for: robots that fuse landmark measurements (absolute aiding).
-        metadata_variant: 'trace' or 'position_cov' (what teammates broadcast).
+        metadata_variant: 'trace' or 'position_cov' (what teammates broadcast); None
+            (default): the variant the scheduler reads (:func:`scheduler_metadata`), 'trace'
+            for schedulers that read none. A variant other than the scheduler's is refused.
         belief_form: 'full' or 'compact' belief responses.
         motion_noise, meas_noise, gate: the filter's models (meas_noise: R of the
             inter-robot measurements).
@@ -95,7 +97,7 @@ class EngineConfig:
     q: int = 2
     seed: int = 0
     landmarks_for: tuple[int, ...] = ()
-    metadata_variant: str = 'trace'
+    metadata_variant: str | None = None
     belief_form: str = FULL
     motion_noise: MotionNoise = field(default_factory=MotionNoise)
     meas_noise: MeasurementNoise = field(default_factory=MeasurementNoise)
@@ -117,14 +119,53 @@ class EngineConfig:
             )
         if self.q < 1:
             raise EvaluationError(f'q must be >= 1 (measurements per step); got {self.q}')
-        if self.metadata_variant not in ('trace', 'position_cov'):
+        if self.metadata_variant not in (None, *METADATA_VARIANTS):
             raise EvaluationError(
                 f"metadata_variant must be 'trace' or 'position_cov'; got {self.metadata_variant!r}"
+            )
+        needs = scheduler_metadata(self.scheduler, self.model_path, self.metadata_variant)
+        if self.metadata_variant is None:
+            object.__setattr__(self, 'metadata_variant', needs or 'trace')
+        elif needs is not None and needs != self.metadata_variant:
+            what = f'its model {self.model_path!r}' if self.model_path else 'it'
+            raise EvaluationError(
+                f'scheduler {self.scheduler!r} reads {needs!r} metadata ({what}) but the '
+                f'metadata variant is {self.metadata_variant!r}; use --metadata-variant '
+                f'{needs} (or leave it out: each scheduler then gets the variant it reads)'
             )
         if self.belief_form not in (FULL, COMPACT):
             raise EvaluationError(
                 f"belief_form must be 'full' or 'compact'; got {self.belief_form!r}"
             )
+
+
+#: What teammates can broadcast (:data:`dmv_sched.core.agent.METADATA_FLOATS`).
+METADATA_VARIANTS = ('trace', 'position_cov')
+
+
+def scheduler_metadata(name: str, model_path: str | None = None, variant: str | None = None):
+    """The metadata variant scheduler ``name`` reads, or None if it reads none.
+
+    ``local_exact`` reads 'position_cov', ``metadata`` 'trace'. ``dnn`` reads what its
+    model's feature set reads (the card's ``features``): with ``model_path`` None, the
+    shipped model of ``variant`` ('trace' if None too), so it reads ``variant``.
+    """
+    if name == 'local_exact':
+        return 'position_cov'
+    if name == 'metadata':
+        return 'trace'
+    if name != 'dnn':
+        return None
+    if model_path is None:
+        return variant or 'trace'
+    from dmv_sched.learning.features import FeatureSpec
+    from dmv_sched.learning.surrogate import card_path_for, read_card
+
+    card_file = card_path_for(model_path)
+    card = read_card(card_file)
+    if 'features' not in card:
+        raise EvaluationError(f'model card {str(card_file)!r} has no "features" entry')
+    return FeatureSpec.from_dict(card['features'], f'model card {str(card_file)!r}').metadata
 
 
 @dataclass
@@ -148,6 +189,7 @@ class Decision:
     optimal_set: list[int] | None = None
     sg_set: list[int] | None = None
     gated: int = 0
+    candidate_ids: list[int] | None = None
 
 
 @dataclass
@@ -243,11 +285,15 @@ def run_team(
     *,
     scheduler_factory: Callable[[int], Scheduler] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    on_decision: Callable[[int, StepReport, dict[int, AgentCore]], None] | None = None,
 ) -> RunResult:
     """Run every robot of ``dataset`` with ``config``; returns metrics and decisions.
 
     ``scheduler_factory(robot_id)`` builds each robot's scheduler (default: the
     shared factory :func:`dmv_sched.schedulers.build_scheduler`).
+    ``on_decision(robot_id, report, agents)`` is called after each measurement step
+    with a teammate candidate (e.g. to record training data; it must not change the
+    agents).
     """
     from dmv_sched.schedulers import build_scheduler
 
@@ -337,6 +383,8 @@ def run_team(
                     )
             report = step.finish()
             steps += 1
+            if report.candidates and on_decision is not None:
+                on_decision(rid, report, agents)
             if report.candidates:
                 decisions.append(
                     _decision(
@@ -385,6 +433,7 @@ def _decision(rid, report: StepReport, transfers: int, scheduler: Scheduler, con
         achieved_trace=report.traces[-1] if report.chosen else report.pre_update.trace,
         merits=report.merits,
         gated=len(report.gated),
+        candidate_ids=list(report.candidates),
     )
     if agents is None:
         return d
@@ -443,6 +492,19 @@ def summarize_decisions(decisions: list[Decision]) -> dict:
     out['failed_requests'] = int(sum(d.failed for d in decisions))
     out['sched_cpu_us_per_decision'] = float(np.mean([d.sched_cpu_ns for d in decisions]) / 1e3)
     out['gated_decisions'] = int(sum(1 for d in decisions if d.gated))
+    ms = sorted({d.m for d in decisions})
+    out['decisions_by_m'] = {str(m): sum(1 for d in decisions if d.m == m) for m in ms}
+    out['payload_floats_per_step_by_m'] = {
+        str(m): float(np.mean([d.payload_floats for d in decisions if d.m == m])) for m in ms
+    }
+    # top-1: the first teammate chosen is the one of the smallest true single-update trace
+    top = [
+        d.chosen[0] == d.candidate_ids[int(np.argmin(d.true_merits))]
+        for d in decisions
+        if d.chosen and d.true_merits and d.candidate_ids and d.m >= 2
+    ]
+    if top:
+        out['top1_rate'] = float(np.mean(top))
     ref = [d for d in decisions if d.optimal_trace is not None and d.optimal_trace > 0]
     if ref:
         ratio = np.array([d.achieved_trace / d.optimal_trace for d in ref])

@@ -6,7 +6,10 @@
 - ``pred_vs_actual.png``: the surrogate's predicted vs the actual trace(P_i+) on the
   decisions ``dnn`` made (Fig. 8);
 - ``comm_cpu.png``: payload floats and bytes per step and scheduling CPU per decision;
-- ``nees_vs_time.png``: team-mean 3-DOF NEES over time with the 95% chi-square band.
+- ``nees_vs_time.png``: team-mean 3-DOF NEES over time with the 95% chi-square band;
+- ``frontier.png``: the communication / accuracy / compute frontier: payload floats per
+  step vs mean trace ratio to ``optimal``, marker area growing with the scheduling CPU per
+  decision (annotated), one point per scheduler entry (with the oracle on).
 """
 
 from __future__ import annotations
@@ -27,6 +30,47 @@ COLORS = {
     'local_exact': 'tab:cyan',
     'none': 'tab:gray',
 }
+
+
+def _color(label: str):
+    return COLORS.get(label, COLORS.get(label.split(':')[0], 'tab:gray'))
+
+
+def plot_frontier(report: dict, path: str | Path, title: str | None = None) -> Path | None:
+    """The frontier PNG of a report (None when no scheduler has a trace ratio)."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    pts = [
+        (n, s.get('payload_floats_per_step') or 0.0, s['trace_ratio_to_optimal'],
+         s.get('sched_cpu_us_per_decision') or 0.0)
+        for n, s in report['schedulers'].items()
+        if s.get('trace_ratio_to_optimal') is not None
+    ]  # fmt: skip
+    if not pts:
+        return None
+    shown = [p for p in pts if p[2] <= 1.5]  # 'none' (dead reckoning) is far off the scale
+    off = [p for p in pts if p[2] > 1.5]
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for n, x, y, cpu in shown:
+        ax.scatter(x, y, s=20 + 12 * np.sqrt(cpu), color=_color(n), alpha=0.75, edgecolor='k')
+        ax.annotate(f'{n}\n{cpu:.0f} us', (x, y), textcoords='offset points', xytext=(6, 4),
+                    fontsize=7)  # fmt: skip
+    ax.set_xlabel('payload numbers per step (metadata + beliefs)')
+    ax.set_ylabel('mean trace(P_i+) / optimal')
+    note = '; '.join(f'{n}: {y:.3g} at {x:g} numbers (off scale)' for n, x, y, _ in off)
+    head = title or f'{report["dataset"]}, q = {report["config"]["q"]}, {report["seeds"]} seed(s)'
+    ax.set_title(f'Frontier: communication vs accuracy (marker: CPU/decision)\n{head}'
+                 + (f'\n{note}' if note else ''), fontsize=9)  # fmt: skip
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
 
 
 def _smooth(y: np.ndarray, n: int) -> np.ndarray:
@@ -93,7 +137,7 @@ def plot_all(report: dict, extras: dict, out_dir: str | Path, smooth_s: float = 
         fig, ax = plt.subplots(figsize=(8, 4.2))
         for name, rr in runs.items():
             t, y = _team_rms(rr, 'pos_err')
-            ax.plot(t, _smooth(y, n), label=name, color=COLORS.get(name), lw=1.3)
+            ax.plot(t, _smooth(y, n), label=name, color=_color(name), lw=1.3)
         ax.set_xlabel('time [s]')
         ax.set_ylabel('team position RMSE [m]')
         ax.set_title(f'Position RMSE vs time ({title}; {smooth_s:g} s moving mean)')
@@ -112,7 +156,7 @@ def plot_all(report: dict, extras: dict, out_dir: str | Path, smooth_s: float = 
                 )
                 with np.errstate(invalid='ignore'):
                     y = np.sqrt(np.nanmean(a**2, axis=0))
-                ax.plot(t, _smooth(y, n), color=COLORS.get(name), lw=1.0, label=name)
+                ax.plot(t, _smooth(y, n), color=_color(name), lw=1.0, label=name)
             ax.set_ylabel(f'robot {rid} [m]')
             ax.grid(alpha=0.3)
         axes[0].legend(ncol=4, fontsize=7)
@@ -123,7 +167,7 @@ def plot_all(report: dict, extras: dict, out_dir: str | Path, smooth_s: float = 
         fig, ax = plt.subplots(figsize=(8, 4.2))
         for name, rr in runs.items():
             t, y = _team_mean(rr, 'nees')
-            ax.plot(t, _smooth(y, n), label=name, color=COLORS.get(name), lw=1.2)
+            ax.plot(t, _smooth(y, n), label=name, color=_color(name), lw=1.2)
         lo, hi = NEES_BAND
         ax.axhspan(lo, hi, color='0.9', zorder=0, label='95% chi2(3) band')
         ax.axhline(3.0, color='0.5', ls='--', lw=0.8)
@@ -165,7 +209,7 @@ def plot_all(report: dict, extras: dict, out_dir: str | Path, smooth_s: float = 
         ):
             vals = [sch[n].get(key) or 0.0 for n in names]
             err = [sch[n].get('spread', {}).get(key) or 0.0 for n in names]
-            ax.bar(names, vals, yerr=err, color=[COLORS.get(n, 'tab:gray') for n in names])
+            ax.bar(names, vals, yerr=err, color=[_color(n) for n in names])
             ax.set_title(label, fontsize=9)
             if log and any(v > 0 for v in vals):
                 ax.set_yscale('log')
@@ -173,4 +217,7 @@ def plot_all(report: dict, extras: dict, out_dir: str | Path, smooth_s: float = 
             ax.grid(alpha=0.3, axis='y')
         fig.suptitle(f'Communication and compute ({title})', fontsize=10)
         save(fig, 'comm_cpu.png')
+        p = plot_frontier(report, out / 'frontier.png')
+        if p is not None:
+            written.append(p)
     return written

@@ -60,7 +60,14 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
         help='share of the time range to train on; the rest is the disjoint evaluation',
     )
     p.add_argument('--eval-samples', type=int, default=5000, help='samples of the disjoint range')
-    p.add_argument('--source', default='synthetic', choices=('synthetic', 'real'))
+    p.add_argument(
+        '--source',
+        default='synthetic',
+        choices=('synthetic', 'real', 'engine'),
+        help='synthetic: random beliefs, synthesized measurements (paper Sec. IV-A); real: '
+        "random beliefs, the dataset's measurements; engine: the decisions of offline team "
+        'runs (synthetic 1 Hz, landmarks for robots 1, 2, random scheduler)',
+    )
     p.add_argument('--trace-min', type=float, default=1e-4, help='belief trace range, low')
     p.add_argument('--trace-max', type=float, default=1e3, help='belief trace range, high')
     p.add_argument('--out', default='surrogate_model', help='directory of the .onnx and .json')

@@ -53,7 +53,7 @@ from dmv_sched.learning.features import FeatureSpec, build_features, get_feature
 
 #: paper's measurement noise (range sigma [m], bearing sigma [rad])
 PAPER_R_SIGMAS = (0.147, 0.1)
-SOURCES = ('synthetic', 'real')
+SOURCES = ('synthetic', 'real', 'engine')
 
 
 @dataclass(frozen=True)
@@ -149,6 +149,9 @@ class SampleSet:
         robot_i, robot_j: (n,) robot ids.
         t_ns: (n,) time of the update [ns since epoch].
         meta: provenance (dataset, time range, seed, distribution, counts, wall time).
+        meta_trace, meta_pc: (n,) and (n, 3) the metadata robot i saw of j (source
+            ``'engine'``: the broadcast that was current, which may describe another
+            moment of j's belief than the P_j of the label); None: taken from P_j.
 
     """
 
@@ -165,6 +168,8 @@ class SampleSet:
     robot_j: np.ndarray
     t_ns: np.ndarray
     meta: dict = field(default_factory=dict)
+    meta_trace: np.ndarray | None = None
+    meta_pc: np.ndarray | None = None
 
     _ROWS = (
         'x_i',
@@ -201,8 +206,10 @@ class SampleSet:
         return np.stack([self.P_j[:, 0, 0], self.P_j[:, 0, 1], self.P_j[:, 1, 1]], axis=1)
 
     def metadata(self, variant: str) -> np.ndarray:
-        """The teammates' metadata in ``variant``: trace_j (n,) or position_cov_j (n, 3)."""
-        return self.position_cov_j if variant == 'position_cov' else self.trace_j
+        """The teammates' metadata in ``variant`` as robot i saw it: (n,) or (n, 3)."""
+        if variant == 'position_cov':
+            return self.position_cov_j if self.meta_pc is None else self.meta_pc
+        return self.trace_j if self.meta_trace is None else self.meta_trace
 
     def features(self, spec: str | FeatureSpec) -> np.ndarray:
         """(n, F) float32 feature rows of ``spec``."""
@@ -213,12 +220,18 @@ class SampleSet:
     def subset(self, index) -> SampleSet:
         """Rows ``index`` (slice, mask or indices); meta is shared."""
         rows = {name: getattr(self, name)[index] for name in self._ROWS}
+        for name in ('meta_trace', 'meta_pc'):
+            v = getattr(self, name)
+            rows[name] = None if v is None else v[index]
         return SampleSet(**rows, meta=self.meta)
 
     @staticmethod
     def concatenate(parts: list[SampleSet], meta: dict) -> SampleSet:
         """The rows of all ``parts`` in order, with ``meta``."""
         rows = {name: np.concatenate([getattr(p, name) for p in parts]) for name in SampleSet._ROWS}
+        for name in ('meta_trace', 'meta_pc'):
+            vals = [getattr(p, name) for p in parts]
+            rows[name] = None if any(v is None for v in vals) else np.concatenate(vals)
         return SampleSet(**rows, meta=meta)
 
 
@@ -289,6 +302,8 @@ def generate_samples(
     if source not in SOURCES:
         raise LearningError(f'measurement source {source!r} is not one of {SOURCES}')
     n = int(n)
+    if source == 'engine':
+        return engine_samples(dataset, n, seed, time_range, progress=progress)
     dist = distribution or BeliefDistribution()
     noise = motion_noise or MotionNoise()
     if time_range is None:
@@ -530,3 +545,122 @@ def _label(part: SampleSet, min_est_range_m: float) -> tuple[SampleSet, int]:
         msg = f'the core returned a non-finite trace(P_i+) for sample {k}; this is a bug'
         raise LearningError(msg)
     return part, dropped
+
+
+def engine_samples(
+    dataset,
+    n: int,
+    seed: int = 0,
+    time_range: tuple[int, int] | None = None,
+    *,
+    rate_hz: float = 1.0,
+    landmarks_for: tuple[int, ...] = (1, 2),
+    scheduler: str = 'random',
+    q: int = 2,
+    progress: Callable[[int, int], None] | None = None,
+) -> SampleSet:
+    """``n`` samples from the decisions of offline team runs (source ``'engine'``).
+
+    The operating distribution of a deployed scheduler rather than random beliefs: the
+    team runs through :func:`dmv_sched.evaluation.engine.run_team` over ``time_range``
+    with measurements synthesized at ``rate_hz`` (the paper's scenario: every teammate a
+    candidate), landmarks for ``landmarks_for`` and the ``scheduler`` (default
+    ``random``, so the states do not follow one policy), seed ``seed * 1000 + k`` for
+    run k, as many runs as needed. Each decision is one group; per candidate, x_i, P_i
+    are robot i's belief before the teammate updates (after its landmarks), z and R its
+    measurement, (x_j, P_j) the belief j would send (``belief_at`` of the step's stamp)
+    and ``meta_trace``, ``meta_pc`` the metadata i held of j. The label is the core's
+    ``dmv_merit_batch`` on them, as SG computes it. Groups are shuffled (seeded).
+    """
+    from dmv_sched.evaluation import engine as eng
+    from dmv_sched.io.synthetic import synthesize_measurements
+
+    if time_range is None:
+        first, last = dataset.time_range()
+        time_range = (first, last + 1)
+    lo, hi = int(time_range[0]), int(time_range[1])
+    first, last = dataset.time_range()
+    window = dataset.slice(max(0.0, (lo - first) * 1e-9), max(1.0, (min(hi, last + 1) - lo) * 1e-9))
+    start = time.perf_counter()
+    parts: list[SampleSet] = []
+    done, run, next_group = 0, 0, 0
+    while done < n:
+        run_seed = int(seed) * 1000 + run
+        ds = synthesize_measurements(window, rate_hz, None, seed=run_seed)
+        rows: list[tuple] = []
+
+        def capture(rid, report, agents, _rows=rows):
+            cands = report.candidate_objs
+            bel = [agents[c.target_id].belief_at(report.stamp_ns) for c in cands]
+            if all(b is not None for b in bel):
+                _rows.append((rid, report.stamp_ns, report.pre_update, cands, bel))
+
+        cfg = eng.EngineConfig(
+            scheduler=scheduler, q=q, seed=run_seed, landmarks_for=landmarks_for, oracle=False
+        )
+        eng.run_team(ds, cfg, on_decision=capture)
+        part = _engine_part(rows, next_group)
+        next_group += len(rows)
+        parts.append(part)
+        done += len(part)
+        run += 1
+        if progress is not None:
+            progress(min(done, n), n)
+    allrows = SampleSet.concatenate(parts, {})
+    rng = np.random.default_rng(seed)
+    groups = rng.permutation(np.unique(allrows.group))
+    order = np.argsort(np.argsort(groups))  # rank of each group id in the shuffled order
+    pos = order[np.searchsorted(np.unique(allrows.group), allrows.group)]
+    samples = allrows.subset(np.argsort(pos, kind='stable')).subset(slice(0, n))
+    samples.meta = {
+        'dataset': dataset.name,
+        'n': n,
+        'seed': int(seed),
+        'source': 'engine',
+        'time_range_ns': [lo, hi],
+        'engine': {
+            'rate_hz': rate_hz,
+            'landmarks_for': list(landmarks_for),
+            'scheduler': scheduler,
+            'q': q,
+            'runs': run,
+            'run_seeds': [int(seed) * 1000 + k for k in range(run)],
+        },
+        'label': 'trace(P_i+) of dmv_sched.core.dmv at the decisions of offline team runs',
+        'wall_time_s': round(time.perf_counter() - start, 3),
+        'groups': int(np.unique(samples.group).size),
+        'dropped_close_estimate': 0,
+    }
+    return samples
+
+
+def _engine_part(rows, group0: int) -> SampleSet:
+    from dmv_sched.core.dmv import dmv_merit_batch
+
+    cols: dict[str, list] = {k: [] for k in SampleSet._ROWS}
+    mt, mp = [], []
+    for g, (rid, stamp, own, cands, bel) in enumerate(rows):
+        X = np.array([b.x for b in bel])
+        P = np.array([b.P for b in bel])
+        Z = np.array([c.z for c in cands])
+        R = np.array([c.R for c in cands])
+        y, om = dmv_merit_batch(own.x, own.P, X, P, None, R, check=False)
+        m = len(cands)
+        cols['x_i'].append(np.broadcast_to(own.x, (m, 3)))
+        cols['P_i'].append(np.broadcast_to(own.P, (m, 3, 3)))
+        cols['R'].append(R)
+        cols['x_j'].append(X)
+        cols['P_j'].append(P)
+        cols['z'].append(Z)
+        cols['y'].append(y)
+        cols['omega'].append(om)
+        cols['group'].append(np.full(m, group0 + g, dtype=np.int64))
+        cols['robot_i'].append(np.full(m, rid, dtype=np.int64))
+        cols['robot_j'].append(np.array([c.target_id for c in cands], dtype=np.int64))
+        cols['t_ns'].append(np.full(m, stamp, dtype=np.int64))
+        mt.append(np.array([c.trace for c in cands], dtype=np.float64))
+        mp.append(np.array([c.position_cov for c in cands], dtype=np.float64).reshape(m, 3))
+    if not rows:
+        raise LearningError('the team run made no decision with a candidate; widen the time range')
+    arrays = {k: np.concatenate(v) for k, v in cols.items()}
+    return SampleSet(**arrays, meta={}, meta_trace=np.concatenate(mt), meta_pc=np.concatenate(mp))

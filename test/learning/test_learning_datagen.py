@@ -105,3 +105,21 @@ def test_bad_arguments(dataset6):
         BeliefDistribution(trace_range=(1.0, 0.1))
     with pytest.raises(LearningError, match=r'train fraction 1.5'):
         time_split(dataset6, 1.5)
+
+
+def test_engine_source_records_team_decisions(dataset6):
+    first, _ = dataset6.time_range()
+    window = (first + 600 * 10**9, first + 625 * 10**9)
+    s = generate_samples(dataset6, 300, seed=2, time_range=window, source='engine')
+    assert len(s) == 300 and s.meta['source'] == 'engine'
+    assert s.meta_trace.shape == (300,) and s.meta_pc.shape == (300, 3)
+    assert ((s.t_ns >= window[0]) & (s.t_ns < window[1])).all()
+    assert (s.robot_i != s.robot_j).all()
+    for k in range(0, len(s), 29):  # labels: the core's update with the belief j would send
+        res = dmv_update(s.x_i[k], s.P_i[k], s.x_j[k], s.P_j[k], s.z[k], s.R[k])
+        np.testing.assert_allclose(s.y[k], res.trace, rtol=1e-12)
+    # features read the metadata robot i held, which may differ from the label's P_j
+    assert s.metadata('trace') is s.meta_trace
+    assert s.features('los_pc14').shape == (300, 14)
+    again = generate_samples(dataset6, 300, seed=2, time_range=window, source='engine')
+    np.testing.assert_array_equal(again.y, s.y)
