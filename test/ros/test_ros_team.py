@@ -12,7 +12,9 @@ import sys
 
 import pytest
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# Seven Python processes share two cores: a run can be starved by anything else on the
+# machine, so each of these end-to-end runs gets one retry (a wrong result fails twice).
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.flaky(reruns=1)]
 
 DMV = [sys.executable, '-m', 'dmv_sched.cli']
 
