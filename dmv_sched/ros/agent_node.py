@@ -43,15 +43,12 @@ import time
 from collections import Counter
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 
@@ -74,14 +71,9 @@ from dmv_sched.core.motion import MotionNoise
 from dmv_sched.core.scheduling import Scheduler
 from dmv_sched.errors import DmvSchedError
 from dmv_sched.ros import convert
-from dmv_sched.ros.params import (
-    AGENT_PARAMS,
-    ParameterError,
-    format_help,
-    validate,
-    wants_help,
-)
-from dmv_sched.ros.qos import LATCHED_QOS
+from dmv_sched.ros.lifecycle import run_executable
+from dmv_sched.ros.params import AGENT_PARAMS, ParameterError, validate
+from dmv_sched.ros.qos import LATCHED_QOS, METADATA_QOS, OUTPUT_QOS, STREAM_QOS
 from dmv_sched_interfaces.msg import RelativeMeasurementArray, ScheduleDecision, TraceMetadata
 from dmv_sched_interfaces.srv import GetBelief
 
@@ -90,27 +82,7 @@ SUMMARY = (
     'answers GetBelief, schedules teammate measurements (q of m) and publishes pose.'
 )
 
-#: Metadata: only the latest matters, and a lost one is replaced by the next.
-METADATA_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: Sensor input from the robot (or a bag player): reliable, deep enough for bursts.
-INPUT_QOS = QoSProfile(
-    depth=1000,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: Outputs for users and the evaluator.
-OUTPUT_QOS = QoSProfile(
-    depth=100,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+INPUT_QOS = STREAM_QOS
 
 _ODOM, _GT, _MEAS = 1, 0, 2  # processing order at equal stamps: ground truth, odometry, meas.
 
@@ -793,40 +765,27 @@ def _rss_mb() -> float | None:
     return None
 
 
+def _final_report(node: AgentNode) -> None:
+    """One JSON line: counters, latencies, the final belief and memory."""
+    print(
+        json.dumps(
+            {
+                'agent': getattr(node, 'robot_id', None),
+                'counters': node.all_counters(),
+                'latency_ms': node.latency_summary(),
+                'belief': node.final_belief(),
+                'rss_mb': _rss_mb(),
+            }
+        ),
+        flush=True,
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``ros2 run dmv_sched agent``."""
-    argv = list(sys.argv if argv is None else argv)
-    if wants_help(argv):
-        print(format_help('agent', SUMMARY, AGENT_PARAMS))
-        return 0
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = AgentNode()
-        rclpy.spin(node)
-    except DmvSchedError as err:
-        print(f'ERROR: {err}', file=sys.stderr)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            print(
-                json.dumps(
-                    {
-                        'agent': getattr(node, 'robot_id', None),
-                        'counters': node.all_counters(),
-                        'latency_ms': node.latency_summary(),
-                        'belief': node.final_belief(),
-                        'rss_mb': _rss_mb(),
-                    }
-                ),
-                flush=True,
-            )
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_executable(
+        'agent', SUMMARY, AGENT_PARAMS, AgentNode, on_exit=_final_report, argv=argv
+    )
 
 
 if __name__ == '__main__':

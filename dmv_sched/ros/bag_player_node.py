@@ -20,13 +20,13 @@ from collections import Counter
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from dmv_sched.errors import DmvSchedError
-from dmv_sched.ros.params import PLAYER_PARAMS, ParameterError, format_help, validate, wants_help
+from dmv_sched.ros.lifecycle import run_executable
+from dmv_sched.ros.params import PLAYER_PARAMS, ParameterError, validate
 from dmv_sched.ros.qos import CLOCK_QOS, LATCHED_QOS, STREAM_QOS, qos_from_bag
 
 SUMMARY = 'Replays a rosbag2 bag (MCAP or sqlite3) as ROS 2 topics with /clock, at a given rate.'
@@ -174,32 +174,25 @@ def _descriptor(description: str):
     return ParameterDescriptor(description=description)
 
 
+def _play(node: BagPlayer) -> None:
+    """Play, let reliable readers drain, print the summary."""
+    summary = node.play()
+    time.sleep(node.params['drain_time'])
+    node.get_logger().info('done: ' + json.dumps(summary))
+    print(json.dumps({'bag_player': summary}), flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``ros2 run dmv_sched bag_player``."""
-    argv = list(sys.argv if argv is None else argv)
-    if wants_help(argv):
-        print(format_help('bag_player', SUMMARY, PLAYER_PARAMS))
-        return 0
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = BagPlayer()
-        summary = node.play()
-        time.sleep(node.params['drain_time'])
-        node.get_logger().info('done: ' + json.dumps(summary))
-        print(json.dumps({'bag_player': summary}), flush=True)
-    except DmvSchedError as err:
-        print(f'ERROR: {err}', file=sys.stderr)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.reader.close() if hasattr(node, 'reader') else None
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_executable(
+        'bag_player',
+        SUMMARY,
+        PLAYER_PARAMS,
+        BagPlayer,
+        run=_play,
+        on_exit=lambda node: node.reader.close(),
+        argv=argv,
+    )
 
 
 if __name__ == '__main__':

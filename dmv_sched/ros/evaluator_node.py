@@ -18,11 +18,9 @@ import sys
 from collections import Counter
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from dmv_sched.errors import DmvSchedError
@@ -31,7 +29,8 @@ from dmv_sched.evaluation.metrics import TrackRecorder, team_metrics
 from dmv_sched.io.utias import RobotData
 from dmv_sched.ros import convert
 from dmv_sched.ros.agent_node import INPUT_QOS
-from dmv_sched.ros.params import EVALUATOR_PARAMS, format_help, validate, wants_help
+from dmv_sched.ros.lifecycle import run_executable
+from dmv_sched.ros.params import EVALUATOR_PARAMS, validate
 from dmv_sched_interfaces.msg import ScheduleDecision
 
 SUMMARY = "Scores every robot's pose against ground truth (RMSE, NEES) and sums communication."
@@ -215,36 +214,22 @@ class EvaluatorNode(Node):
         )
 
 
+def _final_report(node: EvaluatorNode) -> None:
+    """Print the report as one JSON line; write it (and the tracks) if asked."""
+    text = json.dumps({'evaluator': node.report()}, default=float)
+    if node.p['tracks_output']:
+        node.save_tracks(node.p['tracks_output'])
+    if node.p['output']:
+        with open(node.p['output'], 'w') as f:
+            f.write(text + '\n')
+    print(text, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``ros2 run dmv_sched evaluator``."""
-    argv = list(sys.argv if argv is None else argv)
-    if wants_help(argv):
-        print(format_help('evaluator', SUMMARY, EVALUATOR_PARAMS))
-        return 0
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = EvaluatorNode()
-        rclpy.spin(node)
-    except DmvSchedError as err:
-        print(f'ERROR: {err}', file=sys.stderr)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            rep = node.report()
-            text = json.dumps({'evaluator': rep}, default=float)
-            if node.p['tracks_output']:
-                node.save_tracks(node.p['tracks_output'])
-            if node.p['output']:
-                with open(node.p['output'], 'w') as f:
-                    f.write(text + '\n')
-            print(text, flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_executable(
+        'evaluator', SUMMARY, EVALUATOR_PARAMS, EvaluatorNode, on_exit=_final_report, argv=argv
+    )
 
 
 if __name__ == '__main__':

@@ -32,6 +32,23 @@ STREAM_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+#: Teammate metadata: only the latest matters, and a lost sample is replaced by the next
+#: (best effort, keep last 1); this also bounds what a flood can queue at the reader.
+METADATA_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Outputs for users and the evaluator (pose, schedule, diagnostics).
+OUTPUT_QOS = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 #: Data published once that late joiners must still get (the landmark map).
 LATCHED_QOS = QoSProfile(
     depth=1,

@@ -102,11 +102,6 @@ class Rogue(Node):
 
     def tick_dead_reckoning(self, t: int) -> None:
         """Robot 1's odometry (deterministic), and in flood mode 100 bad metadata per tick."""
-        if self.k == 0:
-            gt = PoseStamped()
-            stamp(gt.header.stamp, t)
-            gt.pose.orientation.w = 1.0
-            self.gt.publish(gt)
         od = TwistStamped()
         stamp(od.header.stamp, t)
         od.twist.linear.x = 0.2 + 0.1 * ((self.k // 50) % 3)
@@ -151,6 +146,13 @@ def main() -> int:
     while node.odom.get_subscription_count() == 0 and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(1.0)
+    if mode in ('clean', 'flood'):
+        # the prior first, well before any odometry, so both runs start alike
+        gt = PoseStamped()
+        stamp(gt.header.stamp, T0)
+        gt.pose.orientation.w = 1.0
+        node.gt.publish(gt)
+        time.sleep(0.5)
     end = time.monotonic() + seconds
     next_t = time.monotonic()
     while time.monotonic() < end:

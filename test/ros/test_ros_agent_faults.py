@@ -14,18 +14,11 @@ AGENT = Path(get_package_prefix('dmv_sched')) / 'lib' / 'dmv_sched' / 'agent'
 pytestmark = pytest.mark.ros
 
 
-def final_counters(out: str) -> dict:
-    for line in reversed(out.splitlines()):
-        if line.startswith('{') and '"counters"' in line:
-            return json.loads(line)['counters']
-    raise AssertionError(f'no counters in agent output:\n{out[-2000:]}')
+def run_agent_with_rogue(procs, mode: str, *params: str) -> tuple[dict, str, str]:
+    """Robot 1's agent (team [1, 3]) fed by peer_rogue.py MODE for 5-6 s.
 
-
-@pytest.mark.parametrize(
-    ('mode', 'reason'),
-    [('nan_belief', 'rejected_belief_not_finite'), ('non_pd_belief', 'rejected_belief_not_pd')],
-)
-def test_bad_teammate_data_is_rejected_and_counted(procs, mode, reason):
+    Returns the agent's final report, the rogue's output and the agent's log.
+    """
     agent = procs.start(
         [
             str(AGENT),
@@ -37,20 +30,31 @@ def test_bad_teammate_data_is_rejected_and_counted(procs, mode, reason):
             '-p',
             'scheduler:=sg',
             '-p',
-            'belief_timeout:=1.0',
-            '-p',
             'metadata_rate:=0.0',
+            *params,
         ]
     )
     rogue = procs.start([sys.executable, str(HERE / 'peer_rogue.py'), mode, '6'])
     rout, rerr = rogue.communicate(timeout=90)
     assert rogue.returncode == 0, rerr
-    served = int(rout.split('SERVED')[-1])
-    assert served >= 1  # the agent asked the rogue for its belief
     agent.send_signal(signal.SIGINT)
     out, err = agent.communicate(timeout=30)
     assert agent.returncode == 0, err  # it never crashed
-    c = final_counters(out)
+    for line in reversed(out.splitlines()):
+        if line.startswith('{') and '"counters"' in line:
+            return json.loads(line), rout, err
+    raise AssertionError(f'no final report in agent output:\n{out[-2000:]}')
+
+
+@pytest.mark.parametrize(
+    ('mode', 'reason'),
+    [('nan_belief', 'rejected_belief_not_finite'), ('non_pd_belief', 'rejected_belief_not_pd')],
+)
+def test_bad_teammate_data_is_rejected_and_counted(procs, mode, reason):
+    rep, rout, err = run_agent_with_rogue(procs, mode, '-p', 'belief_timeout:=1.0')
+    served = int(rout.split('SERVED')[-1])
+    assert served >= 1  # the agent asked the rogue for its belief
+    c = rep['counters']
     assert c.get(reason, 0) >= 1, c
     assert c.get('rejected_metadata_foreign_id', 0) >= 1, c
     assert c.get('rejected_metadata_bad_trace', 0) >= 1, c
@@ -83,37 +87,10 @@ def test_bad_parameters_refuse_to_start(procs, args, expected):
     assert expected in err, err
 
 
-def _dead_reckoning_run(procs, mode: str) -> tuple[dict, dict]:
-    agent = procs.start(
-        [
-            str(AGENT),
-            '--ros-args',
-            '-r',
-            '__ns:=/robot1',
-            '-p',
-            'team:=[1,3]',
-            '-p',
-            'scheduler:=sg',
-            '-p',
-            'metadata_rate:=0.0',
-        ]
-    )
-    rogue = procs.start([sys.executable, str(HERE / 'peer_rogue.py'), mode, '5'])
-    _, rerr = rogue.communicate(timeout=90)
-    assert rogue.returncode == 0, rerr
-    agent.send_signal(signal.SIGINT)
-    out, err = agent.communicate(timeout=30)
-    assert agent.returncode == 0, err
-    for line in reversed(out.splitlines()):
-        if line.startswith('{') and '"counters"' in line:
-            rep = json.loads(line)
-            return rep, rep['counters']
-    raise AssertionError(out[-2000:])
-
-
 def test_rogue_flood_changes_nothing_and_memory_stays_bounded(procs):
-    clean, _ = _dead_reckoning_run(procs, 'clean')
-    flood, c = _dead_reckoning_run(procs, 'flood')
+    clean, _, _ = run_agent_with_rogue(procs, 'clean')
+    flood, _, _ = run_agent_with_rogue(procs, 'flood')
+    c = flood['counters']
     # 25,000 bad messages were sent; the latest-only metadata QoS lets DDS drop most of
     # them before the node (that is what bounds the agent), and every one that reached
     # the node was rejected and counted by reason
@@ -123,6 +100,7 @@ def test_rogue_flood_changes_nothing_and_memory_stays_bounded(procs):
         assert c.get(f'rejected_metadata_{reason}', 0) >= 1, (reason, rejected)
     assert c.get('metadata_received', 0) == 0, c  # nothing got on the board
     # the estimate is exactly the clean run's (same odometry, nothing let in)
+    assert clean['counters']['core_propagations'] == flood['counters']['core_propagations']
     a, b = clean['belief'], flood['belief']
     assert a['stamp_ns'] == b['stamp_ns']
     assert a['x'] == b['x'] and a['P'] == b['P']
