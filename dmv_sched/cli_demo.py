@@ -87,6 +87,7 @@ def run(args) -> int:
             kill='',
             restart=None,
             loops=1,
+            netns=False,
             log_dir=None,
         )
         t0 = time.monotonic()

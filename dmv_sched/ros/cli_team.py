@@ -122,6 +122,12 @@ def add_parser(subparsers, name: str, help_text: str):
         help='with --kill: restart the killed agent S wall seconds after the kill',
     )
     p.add_argument(
+        '--netns',
+        action='store_true',
+        help='separate hosts: every process in its own network namespace on a '
+        'bridge, DDS over UDP through real interfaces (needs root and iproute2)',
+    )
+    p.add_argument(
         '--loops',
         type=int,
         default=1,
@@ -204,20 +210,94 @@ def ros_env() -> dict[str, str]:
     return env
 
 
+class NetnsHosts:
+    """Separate hosts on one machine: a network namespace per process, veths on a bridge.
+
+    Each host gets ``eth0`` with 10.213.0.k/24 on a bridge in the root namespace, so DDS
+    discovery (multicast) and traffic cross real interfaces; Fast DDS is told to use
+    UDPv4 only (``FASTDDS_BUILTIN_TRANSPORTS``), since shared memory would bypass them.
+    Everything is created here and removed by ``down()``, also after errors.
+    """
+
+    def __init__(self, names: list[str]) -> None:
+        """One host per name; interface names carry the process id."""
+        self.tag = f'{os.getpid() % 100000:05d}'
+        self.bridge = f'dmvbr{self.tag}'
+        self.hosts = {name: f'dmv{self.tag}h{k}' for k, name in enumerate(names)}
+        self.veths = {name: f'dmv{self.tag}v{k}' for k, name in enumerate(names)}
+
+    @staticmethod
+    def _ip(*args: str) -> None:
+        res = subprocess.run(['ip', *args], capture_output=True, text=True)
+        if res.returncode != 0:
+            raise TeamError(
+                f'ip {" ".join(args)}: {res.stderr.strip()} (--netns needs root and iproute2)'
+            )
+
+    def up(self) -> None:
+        """Create the bridge, the namespaces and their links."""
+        self._ip('link', 'add', self.bridge, 'type', 'bridge')
+        self._ip('link', 'set', self.bridge, 'up')
+        for k, (name, ns) in enumerate(self.hosts.items()):
+            veth = self.veths[name]
+            self._ip('netns', 'add', ns)
+            self._ip('link', 'add', veth, 'type', 'veth', 'peer', 'name', 'eth0', 'netns', ns)
+            self._ip('link', 'set', veth, 'master', self.bridge, 'up')
+            self._ip('-n', ns, 'addr', 'add', f'10.213.0.{k + 1}/24', 'dev', 'eth0')
+            self._ip('-n', ns, 'link', 'set', 'eth0', 'up')
+            self._ip('-n', ns, 'link', 'set', 'lo', 'up')
+            self._ip('-n', ns, 'route', 'add', 'default', 'dev', 'eth0')
+
+    def prefix(self, name: str) -> list[str]:
+        """Command prefix running a process on host ``name``."""
+        return ['ip', 'netns', 'exec', self.hosts[name]]
+
+    def traffic(self) -> dict[str, dict[str, int]]:
+        """Bytes and packets through each host's link so far."""
+        out = {}
+        for name, veth in self.veths.items():
+            res = subprocess.run(
+                ['ip', '-s', '-j', 'link', 'show', veth], capture_output=True, text=True
+            )
+            if res.returncode == 0 and res.stdout.strip():
+                st = json.loads(res.stdout)[0]['stats64']
+                out[name] = {
+                    'rx_bytes': st['rx']['bytes'],
+                    'tx_bytes': st['tx']['bytes'],
+                    'rx_packets': st['rx']['packets'],
+                    'tx_packets': st['tx']['packets'],
+                }
+        return out
+
+    def down(self) -> None:
+        """Remove everything ``up()`` created (best effort, idempotent)."""
+        for ns in self.hosts.values():
+            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
+        for veth in self.veths.values():
+            subprocess.run(['ip', 'link', 'del', veth], capture_output=True)
+        subprocess.run(['ip', 'link', 'del', self.bridge], capture_output=True)
+
+
 class Team:
     """The processes of one run; ``stop()`` ends all of them, also on errors."""
 
-    def __init__(self, log_dir: Path) -> None:
-        """Logs go to ``log_dir``."""
+    def __init__(self, log_dir: Path, hosts: NetnsHosts | None = None) -> None:
+        """Logs go to ``log_dir``; with ``hosts`` every process runs on its own host."""
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen] = {}
         self.env = ros_env()
+        self.hosts = hosts
+        if hosts is not None:
+            self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+            self.env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
 
     def start(self, name: str, args: list[str]) -> subprocess.Popen:
         """Start one process in its own group, output to ``log_dir/name.log``."""
         log = open(self.log_dir / f'{name}.log', 'w')  # noqa: SIM115 - closed with the process
+        host = name.replace('_restarted', '')
+        prefix = self.hosts.prefix(host) if self.hosts is not None else []
         proc = subprocess.Popen(
-            [str(a) for a in args],
+            [*prefix, *(str(a) for a in args)],
             stdout=log,
             stderr=subprocess.STDOUT,
             env=self.env,
@@ -294,7 +374,15 @@ def run_team_over_dds(args) -> dict:
     params_file = Path(args.params_file) if args.params_file else default_params_file()
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='dmv-team-'))
     log_dir.mkdir(parents=True, exist_ok=True)
-    team = Team(log_dir)
+    hosts = None
+    if args.netns:
+        hosts = NetnsHosts(['evaluator', 'bag_player', *(f'agent{r}' for r in robots)])
+        try:
+            hosts.up()
+        except TeamError:
+            hosts.down()
+            raise
+    team = Team(log_dir, hosts)
     report_path = log_dir / 'evaluator.json'
     report_path.unlink(missing_ok=True)
     team_list = '[' + ','.join(str(r) for r in robots) + ']'
@@ -441,8 +529,11 @@ def run_team_over_dds(args) -> dict:
                     agents[name] = counters
                 if latency is not None:
                     latencies[name] = latency
+        traffic = hosts.traffic() if hosts is not None else None
     finally:
         team.stop(grace_s=5.0)
+        if hosts is not None:
+            hosts.down()
     return {
         'bag': str(bag),
         'settings': {
@@ -468,6 +559,7 @@ def run_team_over_dds(args) -> dict:
             'restarted_at_wall_s': restarted_at,
         },
         'log_dir': str(log_dir),
+        'netns_traffic': traffic,
         '_dataset': dataset,
     }
 
