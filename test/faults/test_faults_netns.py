@@ -61,3 +61,44 @@ def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
     assert rep['ros']['failed_requests'] == 0
     # nothing left behind: namespaces, veths, bridge
     assert leftovers() == before
+
+
+@pytest.mark.skipif(shutil.which('nft') is None, reason='lossy links need nftables (nft)')
+@pytest.mark.parametrize('loss', [10, 30])
+def test_team_over_lossy_links_completes_and_reports(procs, tmp_path, loss):
+    out = tmp_path / 'team.json'
+    p = procs.start(
+        [
+            sys.executable,
+            '-m',
+            'dmv_sched.cli',
+            'team',
+            '--netns',
+            '--loss',
+            str(loss),
+            '--scheduler',
+            'sg',
+            '--duration',
+            '30',
+            '--rate',
+            '2',
+            '--json',
+            str(out),
+            '--log-dir',
+            str(tmp_path / 'logs'),
+        ]
+    )
+    stdout, stderr = p.communicate(timeout=400)
+    assert p.returncode == 0, stdout + stderr  # the run completes
+    rep = json.loads(out.read_text())
+    assert rep['loss_percent'] == loss
+    dropped = sum(rep['dropped_packets'].values())
+    received = sum(t['tx_packets'] for t in rep['netns_traffic'].values())  # bridge -> host
+    # the links really lost about that share of the packets
+    assert dropped / received == pytest.approx(loss / 100, abs=0.05)
+    ros = rep['ros']
+    # it kept localizing and deciding, with the failures reported by reason
+    assert ros['rmse_position_m'] is not None and ros['rmse_position_m'] < 1.0
+    assert ros['decisions'] > 0
+    assert 'failed_requests' in ros
+    assert leftovers() == []
