@@ -88,6 +88,7 @@ def run(args) -> int:
             restart=None,
             loops=1,
             netns=False,
+            loss=0.0,
             log_dir=None,
         )
         t0 = time.monotonic()

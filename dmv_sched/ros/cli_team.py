@@ -22,6 +22,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -126,6 +127,13 @@ def add_parser(subparsers, name: str, help_text: str):
         action='store_true',
         help='separate hosts: every process in its own network namespace on a '
         'bridge, DDS over UDP through real interfaces (needs root and iproute2)',
+    )
+    p.add_argument(
+        '--loss',
+        type=float,
+        default=0.0,
+        metavar='PCT',
+        help='with --netns: drop PCT %% of the UDP packets every host receives',
     )
     p.add_argument(
         '--loops',
@@ -247,6 +255,49 @@ class NetnsHosts:
             self._ip('-n', ns, 'link', 'set', 'eth0', 'up')
             self._ip('-n', ns, 'link', 'set', 'lo', 'up')
             self._ip('-n', ns, 'route', 'add', 'default', 'dev', 'eth0')
+
+    def set_loss(self, percent: float) -> None:
+        """Drop ``percent`` % of the UDP packets each host receives (nftables, random)."""
+        if shutil.which('nft') is None:
+            raise TeamError(
+                '--loss needs nftables (nft); install it (Debian: apt-get install nftables)'
+            )
+        pct = int(round(percent))
+        if not 0 <= pct <= 100:
+            raise TeamError(f'--loss must be in [0, 100] %; got {percent!r}')
+        rules = (
+            'add table inet dmvloss\n'
+            'add chain inet dmvloss in { type filter hook input priority 0; '
+            'policy accept; }\n'
+            f'add rule inet dmvloss in meta l4proto udp numgen random mod 100 < {pct} '
+            'counter drop\n'
+        )
+        for ns in self.hosts.values():
+            res = subprocess.run(
+                ['ip', 'netns', 'exec', ns, 'nft', '-f', '-'],
+                input=rules,
+                capture_output=True,
+                text=True,
+            )
+            if res.returncode != 0:
+                raise TeamError(f'nft in {ns}: {res.stderr.strip()}')
+
+    def dropped(self) -> dict[str, int]:
+        """Packets dropped by the loss rule on each host."""
+        out = {}
+        for name, ns in self.hosts.items():
+            res = subprocess.run(
+                ['ip', 'netns', 'exec', ns, 'nft', '-j', 'list', 'ruleset'],
+                capture_output=True,
+                text=True,
+            )
+            if res.returncode != 0 or not res.stdout.strip():
+                continue
+            for item in json.loads(res.stdout).get('nftables', []):
+                for expr in item.get('rule', {}).get('expr', []):
+                    if 'counter' in expr:
+                        out[name] = int(expr['counter']['packets'])
+        return out
 
     def prefix(self, name: str) -> list[str]:
         """Command prefix running a process on host ``name``."""
@@ -375,10 +426,14 @@ def run_team_over_dds(args) -> dict:
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='dmv-team-'))
     log_dir.mkdir(parents=True, exist_ok=True)
     hosts = None
+    if args.loss and not args.netns:
+        raise TeamError('--loss works on the links between hosts: add --netns')
     if args.netns:
         hosts = NetnsHosts(['evaluator', 'bag_player', *(f'agent{r}' for r in robots)])
         try:
             hosts.up()
+            if args.loss:
+                hosts.set_loss(args.loss)
         except TeamError:
             hosts.down()
             raise
@@ -530,6 +585,7 @@ def run_team_over_dds(args) -> dict:
                 if latency is not None:
                     latencies[name] = latency
         traffic = hosts.traffic() if hosts is not None else None
+        dropped = hosts.dropped() if hosts is not None and args.loss else None
     finally:
         team.stop(grace_s=5.0)
         if hosts is not None:
@@ -560,6 +616,8 @@ def run_team_over_dds(args) -> dict:
         },
         'log_dir': str(log_dir),
         'netns_traffic': traffic,
+        'loss_percent': args.loss,
+        'dropped_packets': dropped,
         '_dataset': dataset,
     }
 
