@@ -52,6 +52,15 @@ def add_parser(subparsers, name: str, help_text: str):
     return p
 
 
+def team_args(argv: list[str]) -> argparse.Namespace:
+    """Options of ``dmv-sched team`` (its parser and defaults) for ``argv``."""
+    from dmv_sched.ros import cli_team
+
+    parser = argparse.ArgumentParser(prog='dmv-sched')
+    cli_team.add_parser(parser.add_subparsers(), 'team', '')
+    return parser.parse_args(['team', *argv])
+
+
 def run(args) -> int:
     """Run the demo."""
     from dmv_sched.ros import cli_team
@@ -66,30 +75,20 @@ def run(args) -> int:
     )
     results = {}
     for name in names:
-        ns = argparse.Namespace(
-            bag=None,
-            scenario='paper',
-            start=args.start,
-            duration=args.duration,
-            seed=1,
-            scheduler=name,
-            q=args.q,
-            rate=args.rate,
-            landmarks_for='1,2',
-            metadata_variant='trace',
-            belief_form='full',
-            metadata_rate=10.0,
-            belief_timeout=2.0,
-            belief_wait=0.6,
-            params_file=None,
-            json=None,
-            compare=True,
-            kill='',
-            restart=None,
-            loops=1,
-            netns=False,
-            loss=0.0,
-            log_dir=None,
+        ns = team_args(
+            [
+                '--scheduler',
+                name,
+                '--start',
+                str(args.start),
+                '--duration',
+                str(args.duration),
+                '--rate',
+                str(args.rate),
+                '--q',
+                str(args.q),
+                '--compare',
+            ]
         )
         t0 = time.monotonic()
         print(f'  {name}: team over DDS ...', end='', flush=True)
