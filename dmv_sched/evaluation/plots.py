@@ -51,18 +51,25 @@ def plot_frontier(report: dict, path: str | Path, title: str | None = None) -> P
     ]  # fmt: skip
     if not pts:
         return None
-    shown = [p for p in pts if p[2] <= 1.5]  # 'none' (dead reckoning) is far off the scale
-    off = [p for p in pts if p[2] > 1.5]
-    fig, ax = plt.subplots(figsize=(8, 5))
+    floor = 0.01  # % excess plotted for the optimum itself (log axis)
+    shown = [p for p in pts if p[2] <= 2.0]  # 'none' (dead reckoning) is far off the scale
+    off = [p for p in pts if p[2] > 2.0]
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    seen: dict[tuple[float, float], int] = {}
     for n, x, y, cpu in shown:
-        ax.scatter(x, y, s=20 + 12 * np.sqrt(cpu), color=_color(n), alpha=0.75, edgecolor='k')
-        ax.annotate(f'{n}\n{cpu:.0f} us', (x, y), textcoords='offset points', xytext=(6, 4),
-                    fontsize=7)  # fmt: skip
-    ax.set_xlabel('payload numbers per step (metadata + beliefs)')
-    ax.set_ylabel('mean trace(P_i+) / optimal')
-    note = '; '.join(f'{n}: {y:.3g} at {x:g} numbers (off scale)' for n, x, y, _ in off)
+        excess = max(100.0 * (y - 1.0), floor)
+        ax.scatter(x, excess, s=20 + 12 * np.sqrt(cpu), color=_color(n), alpha=0.7, edgecolor='k')
+        key = (round(x, 0), round(np.log10(excess), 1))
+        k = seen.get(key, 0)
+        seen[key] = k + 1
+        ax.annotate(f'{n} ({cpu:.0f} us)', (x, excess), textcoords='offset points',
+                    xytext=(7, 3 - 9 * k), fontsize=7)  # fmt: skip
+    ax.set_yscale('log')
+    ax.set_xlabel('payload numbers per step (metadata read + beliefs transferred)')
+    ax.set_ylabel('mean trace(P_i+) above optimal [%] (log; optimal drawn at 0.01)')
+    note = '; '.join(f'{n}: ratio {y:.3g} at {x:g} numbers (off scale)' for n, x, y, _ in off)
     head = title or f'{report["dataset"]}, q = {report["config"]["q"]}, {report["seeds"]} seed(s)'
-    ax.set_title(f'Frontier: communication vs accuracy (marker: CPU/decision)\n{head}'
+    ax.set_title(f'Frontier: communication vs accuracy (marker area: CPU per decision)\n{head}'
                  + (f'\n{note}' if note else ''), fontsize=9)  # fmt: skip
     ax.grid(alpha=0.3)
     fig.tight_layout()

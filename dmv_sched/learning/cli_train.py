@@ -68,6 +68,13 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
         "random beliefs, the dataset's measurements; engine: the decisions of offline team "
         'runs (synthetic 1 Hz, landmarks for robots 1, 2, random scheduler)',
     )
+    p.add_argument(
+        '--engine-stages',
+        type=int,
+        default=2,
+        help='with --source engine: rankings of the greedy loop recorded per decision (1: the '
+        'first only; 2: also the one after the best update, as Algorithm 1 ranks with q = 2)',
+    )
     p.add_argument('--trace-min', type=float, default=1e-4, help='belief trace range, low')
     p.add_argument('--trace-max', type=float, default=1e3, help='belief trace range, high')
     p.add_argument('--out', default='surrogate_model', help='directory of the .onnx and .json')
@@ -134,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         n_eval=args.eval_samples,
         source=args.source,
         distribution=distribution,
+        engine_stages=args.engine_stages,
         out_dir=None,
         plots_dir=plots,
         stem=args.name,
@@ -209,7 +217,13 @@ def _ablation(args, dataset, distribution, out: Path, log) -> int:
     train_range, eval_range = time_split(dataset, args.train_fraction)
     log(f'ablation: {", ".join(s.name for s in sets)}; generating the data once')
     samples = generate_samples(
-        dataset, args.samples, args.seed, train_range, source=args.source, distribution=distribution
+        dataset,
+        args.samples,
+        args.seed,
+        train_range,
+        source=args.source,
+        distribution=distribution,
+        engine_stages=args.engine_stages,
     )
     held = generate_samples(
         dataset,
@@ -218,6 +232,7 @@ def _ablation(args, dataset, distribution, out: Path, log) -> int:
         eval_range,
         source=args.source,
         distribution=distribution,
+        engine_stages=args.engine_stages,
     )
     s_train, s_dev, s_test = split_indices(len(samples), scaled_split(len(samples)))
     test = samples.subset(s_test)

@@ -273,6 +273,7 @@ def generate_samples(
     min_range_m: float = 0.3,
     min_est_range_m: float = 0.05,
     max_dt_s: float = 0.5,
+    engine_stages: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> SampleSet:
     """Generate ``n`` labeled samples from ``dataset`` (see the module docstring).
@@ -289,6 +290,8 @@ def generate_samples(
         min_range_m: smallest true distance of a candidate [m].
         min_est_range_m: smallest estimated distance kept [m].
         max_dt_s: longest propagation step used [s].
+        engine_stages: rankings per decision recorded with ``source='engine'``
+            (:func:`engine_samples`' ``stages``).
         progress: called as ``progress(done, n)`` now and then.
 
     Raises:
@@ -303,7 +306,7 @@ def generate_samples(
         raise LearningError(f'measurement source {source!r} is not one of {SOURCES}')
     n = int(n)
     if source == 'engine':
-        return engine_samples(dataset, n, seed, time_range, progress=progress)
+        return engine_samples(dataset, n, seed, time_range, stages=engine_stages, progress=progress)
     dist = distribution or BeliefDistribution()
     noise = motion_noise or MotionNoise()
     if time_range is None:
@@ -557,6 +560,7 @@ def engine_samples(
     landmarks_for: tuple[int, ...] = (1, 2),
     scheduler: str = 'random',
     q: int = 2,
+    stages: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> SampleSet:
     """``n`` samples from the decisions of offline team runs (source ``'engine'``).
@@ -570,7 +574,11 @@ def engine_samples(
     are robot i's belief before the teammate updates (after its landmarks), z and R its
     measurement, (x_j, P_j) the belief j would send (``belief_at`` of the step's stamp)
     and ``meta_trace``, ``meta_pc`` the metadata i held of j. The label is the core's
-    ``dmv_merit_batch`` on them, as SG computes it. Groups are shuffled (seeded).
+    ``dmv_merit_batch`` on them, as SG computes it. With ``stages`` > 1, each decision
+    also gives the groups of the later rankings of Algorithm 1's greedy loop: robot i's
+    belief after the DMV update with the best remaining candidate (the true merit's
+    argmin, as SG would apply it, ungated), and the candidates left. Groups are shuffled
+    (seeded).
     """
     from dmv_sched.evaluation import engine as eng
     from dmv_sched.io.synthetic import synthesize_measurements
@@ -599,8 +607,8 @@ def engine_samples(
             scheduler=scheduler, q=q, seed=run_seed, landmarks_for=landmarks_for, oracle=False
         )
         eng.run_team(ds, cfg, on_decision=capture)
-        part = _engine_part(rows, next_group)
-        next_group += len(rows)
+        part = _engine_part(rows, next_group, stages)
+        next_group = int(part.group.max()) + 1
         parts.append(part)
         done += len(part)
         run += 1
@@ -623,6 +631,7 @@ def engine_samples(
             'landmarks_for': list(landmarks_for),
             'scheduler': scheduler,
             'q': q,
+            'stages': stages,
             'runs': run,
             'run_seeds': [int(seed) * 1000 + k for k in range(run)],
         },
@@ -634,20 +643,38 @@ def engine_samples(
     return samples
 
 
-def _engine_part(rows, group0: int) -> SampleSet:
-    from dmv_sched.core.dmv import dmv_merit_batch
+def _engine_groups(rows, stages: int):
+    """(robot, stamp, x_i, P_i, candidates, beliefs, y, omega) of each ranking group."""
+    from dmv_sched.core.dmv import dmv_merit_batch, dmv_update
 
+    for rid, stamp, own, cands, bel in rows:
+        x_i, P_i = own.x, own.P
+        for _ in range(max(1, stages)):
+            if not cands:
+                break
+            X = np.array([b.x for b in bel])
+            P = np.array([b.P for b in bel])
+            R = np.array([c.R for c in cands])
+            y, om = dmv_merit_batch(x_i, P_i, X, P, None, R, check=False)
+            yield rid, stamp, x_i, P_i, cands, bel, y, om
+            k = int(np.argmin(y))
+            res = dmv_update(x_i, P_i, bel[k].x, bel[k].P, cands[k].z, cands[k].R, check=False)
+            x_i, P_i = res.x, res.P
+            cands = cands[:k] + cands[k + 1 :]
+            bel = bel[:k] + bel[k + 1 :]
+
+
+def _engine_part(rows, group0: int, stages: int = 1) -> SampleSet:
     cols: dict[str, list] = {k: [] for k in SampleSet._ROWS}
     mt, mp = [], []
-    for g, (rid, stamp, own, cands, bel) in enumerate(rows):
+    for g, (rid, stamp, x_i, P_i, cands, bel, y, om) in enumerate(_engine_groups(rows, stages)):
         X = np.array([b.x for b in bel])
         P = np.array([b.P for b in bel])
         Z = np.array([c.z for c in cands])
         R = np.array([c.R for c in cands])
-        y, om = dmv_merit_batch(own.x, own.P, X, P, None, R, check=False)
         m = len(cands)
-        cols['x_i'].append(np.broadcast_to(own.x, (m, 3)))
-        cols['P_i'].append(np.broadcast_to(own.P, (m, 3, 3)))
+        cols['x_i'].append(np.broadcast_to(x_i, (m, 3)))
+        cols['P_i'].append(np.broadcast_to(P_i, (m, 3, 3)))
         cols['R'].append(R)
         cols['x_j'].append(X)
         cols['P_j'].append(P)

@@ -437,6 +437,7 @@ def train_surrogate(
     n_eval: int = 5_000,
     source: str = 'synthetic',
     distribution=None,
+    engine_stages: int = 1,
     out_dir: str | Path | None = None,
     stem: str = 'surrogate_trace',
     plots_dir: str | Path | None = None,
@@ -453,7 +454,7 @@ def train_surrogate(
 
     Args:
         dataset: a :class:`dmv_sched.io.utias.Dataset`.
-        n_samples, seed, features, source, distribution: see
+        n_samples, seed, features, source, distribution, engine_stages: see
             :func:`~dmv_sched.learning.datagen.generate_samples`.
         config: hyper-parameters (default :class:`TrainConfig`, seeded with ``seed``).
         train_fraction: share of the time range the model is trained on.
@@ -486,6 +487,7 @@ def train_surrogate(
         train_range,
         source=source,
         distribution=distribution,
+        engine_stages=engine_stages,
         progress=gen_progress,
     )
     log(f'  done in {samples.meta["wall_time_s"]:.1f} s ({samples.meta["groups"]} steps)')
@@ -523,7 +525,13 @@ def train_surrogate(
             f'{eval_range[1]}) ns, seed {seed + 1}'
         )
         held = generate_samples(
-            dataset, n_eval, seed + 1, eval_range, source=source, distribution=distribution
+            dataset,
+            n_eval,
+            seed + 1,
+            eval_range,
+            source=source,
+            distribution=distribution,
+            engine_stages=engine_stages,
         )
         metrics['disjoint_time'], y_hat = evaluate(onnx_bytes, spec, config.target, held)
         predictions['disjoint_time'] = (held.y, y_hat, held.group)

@@ -123,3 +123,25 @@ def test_engine_source_records_team_decisions(dataset6):
     assert s.features('los_pc14').shape == (300, 14)
     again = generate_samples(dataset6, 300, seed=2, time_range=window, source='engine')
     np.testing.assert_array_equal(again.y, s.y)
+
+
+def test_engine_source_second_stage_follows_the_greedy_loop(dataset6):
+    first, _ = dataset6.time_range()
+    window = (first + 600 * 10**9, first + 615 * 10**9)
+    s = generate_samples(dataset6, 400, seed=4, time_range=window, source='engine', engine_stages=2)
+    assert s.meta['engine']['stages'] == 2
+    # a second-stage group: same robot and stamp as a first-stage one, one candidate fewer,
+    # and robot i's belief after the DMV update with that group's best candidate
+    by_key: dict = {}
+    for g in np.unique(s.group):
+        rows = np.flatnonzero(s.group == g)
+        by_key.setdefault((int(s.robot_i[rows[0]]), int(s.t_ns[rows[0]])), []).append(rows)
+    pairs = [v for v in by_key.values() if len(v) == 2]
+    assert pairs
+    for a, b in pairs[:10]:
+        a, b = (a, b) if len(a) > len(b) else (b, a)
+        assert len(a) == len(b) + 1
+        k = a[int(np.argmin(s.y[a]))]
+        res = dmv_update(s.x_i[k], s.P_i[k], s.x_j[k], s.P_j[k], s.z[k], s.R[k])
+        np.testing.assert_allclose(s.P_i[b[0]], res.P, rtol=1e-12, atol=1e-15)
+        assert set(s.robot_j[b]) == set(s.robot_j[a]) - {s.robot_j[k]}
