@@ -61,8 +61,8 @@ def test_team_matches_offline_engine(procs, tmp_path, scheduler, variant):
     # the same decisions and the same communication accounting (to 5%: a teammate whose
     # metadata arrives late is not a candidate for that one step)
     assert ros['decisions'] == pytest.approx(off['decisions'], rel=0.05)
-    assert ros['payload_floats_per_step'] == pytest.approx(off['payload_floats_per_step'], rel=0.03)
-    assert ros['bytes_per_step'] == pytest.approx(off['bytes_per_step'], rel=0.03)
+    assert ros['payload_floats_per_step'] == pytest.approx(off['payload_floats_per_step'], rel=0.05)
+    assert ros['bytes_per_step'] == pytest.approx(off['bytes_per_step'], rel=0.05)
     assert rep['player']['messages'] > 40000
     shutil.rmtree(tmp_path / 'logs', ignore_errors=True)
 
