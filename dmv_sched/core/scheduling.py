@@ -150,7 +150,7 @@ class SequentialGreedy(Scheduler):
         X = np.array([beliefs[c.target_id].x for c in candidates])
         P = np.array([beliefs[c.target_id].P for c in candidates])
         merit = _merit_true(own, candidates, X, P)
-        return list(np.argsort(merit, kind='stable')), merit
+        return merit.argsort(kind='stable').tolist(), merit
 
 
 def position_seen(own: Belief, z: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -173,10 +173,19 @@ class LocalExact(Scheduler):
 
     def rank(self, own, candidates, beliefs, remaining_budget):
         """Smallest locally computed trace(P_i+) first."""
-        X = np.array([position_seen(own, c.z) for c in candidates])
-        P = np.array([c.position_cov_matrix() for c in candidates])
+        missing = [c.target_id for c in candidates if c.position_cov is None]
+        if missing:
+            raise CoreError(f'candidate {missing[0]}: no position_cov metadata')
+        # j's position seen through z (position_seen, vectorized) and its 2x2 block
+        Z = np.array([c.z for c in candidates], dtype=np.float64)
+        ang = own.x[2] + Z[:, 1]
+        X = np.empty((len(candidates), 2))
+        X[:, 0] = own.x[0] + Z[:, 0] * np.cos(ang)
+        X[:, 1] = own.x[1] + Z[:, 0] * np.sin(ang)
+        pc = np.array([c.position_cov for c in candidates], dtype=np.float64)
+        P = pc[:, (0, 1, 1, 2)].reshape(-1, 2, 2)
         merit = _merit_true(own, candidates, X, P)
-        return list(np.argsort(merit, kind='stable')), merit
+        return merit.argsort(kind='stable').tolist(), merit
 
 
 class Learned(Scheduler):
