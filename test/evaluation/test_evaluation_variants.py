@@ -156,3 +156,13 @@ def test_compact_equals_full_over_the_paper_scenario(ds6):
     assert [d.chosen for d in full.decisions] == [d.chosen for d in compact.decisions]
     _same_tracks(full, compact, 1e-12)
     assert compact.summary()['payload_floats_per_step'] < full.summary()['payload_floats_per_step']
+
+
+def test_local_exact_diagnosis_swaps_one_ingredient(short_synth):
+    from dmv_sched.evaluation.diagnose import local_exact_diagnosis
+
+    d = local_exact_diagnosis(short_synth)
+    assert d['ranked'] > 100
+    # with j's own position estimate the merit is SG's up to the metadata's staleness
+    assert d['first_choice_as_sg_est_pos_meta_cov'] > d['first_choice_as_sg_local_exact']
+    assert d['first_choice_as_sg_est_pos_meta_cov'] > 0.95
