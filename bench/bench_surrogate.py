@@ -8,9 +8,13 @@ measurements), the median wall time of one call [microseconds]:
 
 - ``surrogate``: ``build_features`` from (x_i, P_i, R, trace(P_j), z) plus one
   ``Surrogate.predict`` (one onnxruntime session.run, single thread) - what a robot runs;
+- ``fast``: the TracePredictor the ``dnn`` scheduler calls (``schedulers.surrogate_predictor``:
+  candidates to lists, then ``Surrogate.single_belief_predictor()``, the same model and
+  features from plain floats, preallocated buffers, an IOBinding; for m > 24 numpy's
+  vectorized ``build_features`` + ``predict``);
 - ``predict``: ``Surrogate.predict`` alone on prebuilt features;
-- ``merit_batch``: the core's vectorized ``dmv_merit_batch`` (check=True, as the SG scheduler
-  calls it), which needs every candidate's full belief;
+- ``merit_batch``: the core's vectorized ``dmv_merit_batch`` (check=True; the SG scheduler now
+  calls it with check=False, ~30 % cheaper at m = 4), which needs every candidate's full belief;
 - ``loop``: the naive per-candidate ``dmv_update`` loop (check=False).
 
 Each figure is the median over timed blocks (time.perf_counter_ns after a warm-up), the
@@ -82,7 +86,7 @@ def problems(dataset, m: int, count: int, seed: int):
 
 
 def bench_size(surrogate: Surrogate, batches: list, calls: int) -> tuple[float, ...]:
-    """(surrogate, predict, merit_batch, loop) medians [us] over the given batches."""
+    """(surrogate, fast, predict, merit_batch, loop) medians [us] over the given batches."""
     spec = surrogate.feature_spec
     m = batches[0][2].shape[0]
     cycle = itertools.cycle(batches)
@@ -98,6 +102,34 @@ def bench_size(surrogate: Surrogate, batches: list, calls: int) -> tuple[float, 
         tj = Pj[:, 0, 0] + Pj[:, 1, 1] + Pj[:, 2, 2]  # the metadata the teammates broadcast
         return surrogate.predict(build_features(spec, xi, Pi, R, tj, z))
 
+    from dmv_sched.core.belief import Belief
+    from dmv_sched.core.scheduling import Candidate
+    from dmv_sched.schedulers import surrogate_predictor
+
+    predictor, _ = surrogate_predictor(surrogate.path)
+    teams = itertools.cycle(
+        [
+            (
+                Belief(b[0], b[1], 1),
+                [
+                    Candidate(
+                        k,
+                        b[4][k],
+                        b[5],
+                        float(np.trace(b[3][k])),
+                        b[3][k, :2, :2].ravel()[[0, 1, 3]],
+                    )
+                    for k in range(m)
+                ],
+            )
+            for b in batches
+        ]
+    )
+
+    def run_fast():
+        own, cands = next(teams)
+        return predictor(own, cands)
+
     def run_predict():
         return surrogate.predict(next(feats))
 
@@ -111,6 +143,7 @@ def bench_size(surrogate: Surrogate, batches: list, calls: int) -> tuple[float, 
 
     return (
         median_us(run_surrogate, calls),
+        median_us(run_fast, calls),
         median_us(run_predict, calls),
         median_us(run_batch, calls),
         median_us(run_loop, max(100, calls // 4)),
@@ -134,15 +167,15 @@ def main() -> int:
     )
     print(f'# median us per call, lowest of 3 medians of {calls} calls')
     print(
-        '|  m | surrogate (features+predict) | predict only | dmv_merit_batch | '
-        'dmv_update loop | ratio batch/surrogate | ratio loop/surrogate |'
+        '|  m | surrogate (features+predict) | fast path | predict only | dmv_merit_batch | '
+        'dmv_update loop | ratio batch/fast | ratio loop/fast |'
     )
-    print('|---:|---:|---:|---:|---:|---:|---:|')
+    print('|---:|---:|---:|---:|---:|---:|---:|---:|')
     for m in SIZES:
-        t_s, t_p, t_b, t_l = bench_size(surrogate, problems(dataset, m, 16, seed=m), calls)
+        t_s, t_f, t_p, t_b, t_l = bench_size(surrogate, problems(dataset, m, 16, seed=m), calls)
         print(
-            f'| {m:2d} | {t_s:.1f} | {t_p:.1f} | {t_b:.1f} | {t_l:.1f} | '
-            f'{t_b / t_s:.2f} | {t_l / t_s:.2f} |',
+            f'| {m:2d} | {t_s:.1f} | {t_f:.1f} | {t_p:.1f} | {t_b:.1f} | {t_l:.1f} | '
+            f'{t_b / t_f:.2f} | {t_l / t_f:.2f} |',
             flush=True,
         )
     return 0

@@ -74,6 +74,8 @@ def surrogate_predictor(
     pc = needs == 'position_cov'
 
     def predict(own: Belief, candidates: Sequence[Candidate]) -> np.ndarray:
+        if len(candidates) > fast.max_rows:  # many candidates: numpy's vectorized builder
+            return _general(surrogate, own, candidates, pc, needs)
         z, R, meta = [], [], []
         for c in candidates:
             m = c.position_cov if pc else c.trace
@@ -88,6 +90,17 @@ def surrogate_predictor(
 
     predict.metadata = needs  # type: ignore[attr-defined]
     return predict, surrogate
+
+
+def _general(surrogate, own: Belief, candidates: Sequence[Candidate], pc: bool, needs: str):
+    """``Surrogate.predict_trace`` on arrays of the candidates (the vectorized path)."""
+    metas = [c.position_cov if pc else c.trace for c in candidates]
+    if any(m is None for m in metas):
+        j = next(c.target_id for c, m in zip(candidates, metas, strict=True) if m is None)
+        raise CoreError(f'candidate {j} has no {needs} metadata; the surrogate needs it')
+    R = np.array([c.R for c in candidates])
+    z = np.array([c.z for c in candidates])
+    return surrogate.predict_trace(own.x, own.P, R, np.array(metas, dtype=np.float64), z)
 
 
 def build_scheduler(

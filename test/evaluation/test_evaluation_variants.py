@@ -166,3 +166,18 @@ def test_local_exact_diagnosis_swaps_one_ingredient(short_synth):
     # with j's own position estimate the merit is SG's up to the metadata's staleness
     assert d['first_choice_as_sg_est_pos_meta_cov'] > d['first_choice_as_sg_local_exact']
     assert d['first_choice_as_sg_est_pos_meta_cov'] > 0.95
+
+
+@pytest.mark.parametrize('m', [3, 30])  # 30 > the fast path's 24 rows: the vectorized path
+def test_dnn_predictor_equals_the_reference_path(m):
+    rng = np.random.default_rng(m)
+    R = MeasurementNoise().R
+    own = Belief(np.array([0.3, -0.2, 1.0]), np.diag([0.02, 0.03, 0.01]), 1)
+    cands = [
+        Candidate(j, np.array([rng.uniform(0.5, 5), rng.uniform(-3, 3)]), R, rng.uniform(0.01, 1))
+        for j in range(m)
+    ]
+    predict, sur = surrogate_predictor()
+    tj = np.array([c.trace for c in cands])
+    F = build_features(sur.feature_spec, own.x, own.P, R, tj, np.array([c.z for c in cands]))
+    np.testing.assert_allclose(predict(own, cands), sur.predict(F), rtol=1e-6)

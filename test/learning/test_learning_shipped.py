@@ -69,3 +69,23 @@ def test_predict_trace_of_candidates(shipped):
     assert not shipped.out_of_domain(build_features('los12', x, P, R, tj, z)).any()
     far = build_features('los12', x, 1e6 * P, R, tj, z)  # trace 6e4, beyond the 1e3 trained
     assert shipped.out_of_domain(far).all()
+
+
+@pytest.mark.parametrize(
+    ('stem', 'features', 'metadata'),
+    [
+        ('surrogate_position_cov', 'los_pc14', 'position_cov'),
+        ('surrogate_trace_engine', 'los12', 'trace'),
+        ('surrogate_paper16', 'paper16', 'trace'),
+    ],
+)
+def test_the_other_shipped_models_load_and_match_their_cards(stem, features, metadata):
+    s = Surrogate.load(MODELS / f'{stem}.onnx')
+    assert s.feature_spec.name == features and s.feature_spec.metadata == metadata
+    card = json.loads(card_path_for(s.path).read_text())
+    assert card['sha256'] == sha256_of(s.path)
+    assert card['metrics']['onnx_vs_sklearn_test']['max_abs_output'] <= 1e-3
+    lo, hi = card['data']['train_time_range_ns']
+    assert lo < hi == card['data']['eval_time_range_ns'][0]
+    if card['data']['generation']['source'] == 'engine':
+        assert card['data']['generation']['engine']['stages'] == 2
