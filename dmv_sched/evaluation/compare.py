@@ -180,6 +180,13 @@ class Comparison:
             raise EvaluationError(
                 f'--synthetic-rate must be > 0 Hz; got {self.synthetic_rate_hz!r}'
             )
+        if self.metadata_variant not in (None, 'trace', 'position_cov'):
+            raise EvaluationError(
+                f"--metadata-variant must be 'trace' or 'position_cov'; got "
+                f'{self.metadata_variant!r}'
+            )
+        for label in self.schedulers:  # variant mismatches fail here, before any data loads
+            self.engine_config(label, 0)
 
     def engine_config(self, scheduler: str, seed: int) -> EngineConfig:
         """The engine configuration of one run of the entry labelled ``scheduler``.

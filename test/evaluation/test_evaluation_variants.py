@@ -113,9 +113,11 @@ def test_entry_labels():
         parse_entry('sg:bogus')
     with pytest.raises(EvaluationError, match=r"option 'model=x.onnx' .* \(dnn only\)"):
         parse_entry('sg:model=x.onnx')
-    spec = Comparison(schedulers=('local_exact',), metadata_variant='trace')
     with pytest.raises(EvaluationError, match="'local_exact' reads 'position_cov'"):
-        spec.engine_config('local_exact', 0)
+        Comparison(schedulers=('local_exact',), metadata_variant='trace')
+    spec = Comparison(schedulers=('local_exact:compact', 'sg'), metadata_variant='position_cov')
+    cfg = spec.engine_config('local_exact:compact', 0)
+    assert (cfg.metadata_variant, cfg.belief_form) == ('position_cov', 'compact')
 
 
 def test_cli_refuses_a_scheduler_of_the_other_variant(capsys):
