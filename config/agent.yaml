@@ -60,6 +60,8 @@
     max_future: 10.0
     # Retry policy: a teammate that has not processed up to the stamp asked answers "not_ready" and is asked again every 10 ms; after this long [s, wall] the request allows a prediction from its latest belief. Must be < belief_timeout.
     belief_wait: 0.3
+    # A GetBelief request without any answer after this long [s, wall] is sent again (lost request or response), until belief_timeout. Must be < belief_timeout.
+    belief_resend: 0.4
     # Rate of pose [Hz of message time]: at each multiple of 1/pose_rate after start_time_ns the latest estimate is published; 0: after every input.
     pose_rate: 10.0
     # Seed of the random scheduler (combined with robot_id).

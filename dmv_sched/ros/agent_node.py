@@ -121,6 +121,11 @@ class AgentNode(Node):
         self.teammates = tuple(j for j in team if j != rid)
         self.form = FULL if p['belief_form'] == 'full' else COMPACT
         self.pose_period_ns = int(round(1e9 / p['pose_rate'])) if p['pose_rate'] > 0 else 0
+        if p['belief_resend'] >= p['belief_timeout']:
+            raise ParameterError(
+                f'belief_resend ({p["belief_resend"]} s) must be shorter than belief_timeout '
+                f'({p["belief_timeout"]} s)'
+            )
         if p['belief_wait'] >= p['belief_timeout']:
             raise ParameterError(
                 f'belief_wait ({p["belief_wait"]} s) must be shorter than belief_timeout '
@@ -160,6 +165,7 @@ class AgentNode(Node):
         self.processed_ns = 0
         self.retry_at: dict[int, float] = {}
         self.req_bytes: dict[int, int] = {}
+        self.sent_at: dict[int, float] = {}
         self.first_sent: dict[int, float] = {}
         self.next_pose_ns: int | None = None
         self.step_info: dict = {}
@@ -347,6 +353,15 @@ class AgentNode(Node):
                 self.counters['belief_timeouts'] += 1
                 self.step_info['overhead_bytes'] += self.req_bytes.get(j, 0)
                 self._provide(j, None, 'timeout')
+            elif now - self.sent_at.get(j, now) >= self.p['belief_resend']:
+                # no answer yet: the request or its response may be lost (a lossy link,
+                # or a response sent before the reply path was discovered): ask again
+                self.clients_[j].remove_pending_request(future)
+                del self.pending[j]
+                self.counters['belief_resends'] += 1
+                self.step_info['overhead_bytes'] += self.req_bytes.get(j, 0)
+                if not self._request(j):
+                    self._provide(j, None, 'unavailable')
         for j in list(self.retry_at):
             if now >= self.first_sent[j] + self.p['belief_timeout']:
                 del self.retry_at[j]
@@ -522,6 +537,7 @@ class AgentNode(Node):
         self.req_bytes[j] = len(serialize_message(req))
         future = client.call_async(req)
         self.pending[j] = (self.first_sent[j] + self.p['belief_timeout'], future)
+        self.sent_at[j] = now
         self.counters['belief_requests'] += 1
         future.add_done_callback(lambda f, j=j: self._on_response(j, f))
         return True

@@ -280,6 +280,13 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         at_least(0.0),
     ),
     ParamSpec(
+        'belief_resend',
+        0.4,
+        'A GetBelief request without any answer after this long [s, wall] is sent again '
+        '(lost request or response), until belief_timeout. Must be < belief_timeout.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
         'pose_rate',
         10.0,
         'Rate of pose [Hz of message time]: at each multiple of 1/pose_rate after '
