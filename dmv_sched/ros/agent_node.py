@@ -164,6 +164,7 @@ class AgentNode(Node):
         self.step: MeasurementStep | None = None
         self.processed_ns = 0
         self.retry_at: dict[int, float] = {}
+        self.team_ready = False
         self.req_bytes: dict[int, int] = {}
         self.sent_at: dict[int, float] = {}
         self.first_sent: dict[int, float] = {}
@@ -346,6 +347,10 @@ class AgentNode(Node):
     def on_tick(self) -> None:
         """Steady-clock tick: request timeouts, and flush the buffer when input stops."""
         now = time.monotonic()
+        if not self.team_ready and self._teammates_discovered():
+            self.team_ready = True
+            self.get_logger().info(f'all {len(self.teammates)} teammates discovered')
+            print('TEAM_READY', flush=True)  # the team runner starts the replay after this
         for j, (deadline, future) in list(self.pending.items()):
             if now >= deadline:
                 self.clients_[j].remove_pending_request(future)
@@ -370,6 +375,13 @@ class AgentNode(Node):
         if self.queue and self.step is None and now - self.last_input_wall > 0.2:
             self._drain(flush=True)
         self._send_retries(now)
+
+    def _teammates_discovered(self) -> bool:
+        """Every teammate's get_belief server and trace publisher is visible."""
+        return all(
+            self.clients_[j].service_is_ready() and self.count_publishers(f'/robot{j}/trace') > 0
+            for j in self.teammates
+        )
 
     def _drain(self, flush: bool) -> None:
         """Process queued inputs in stamp order up to the odometry watermark.

@@ -499,6 +499,19 @@ def run_team_over_dds(args) -> dict:
 
         for r in robots:
             team.start(f'agent{r}', agent_args(r))
+        # start the replay once every agent sees all its teammates (a cold start can take
+        # longer than any fixed delay); give up waiting after 60 s and play anyway
+        ready_deadline = time.monotonic() + 60.0
+        while time.monotonic() < ready_deadline:
+            if all('TEAM_READY' in team.output(f'agent{r}') for r in robots):
+                break
+            for r in robots:
+                if team.procs[f'agent{r}'].poll() not in (None,):
+                    raise TeamError(
+                        f'agent{r} exited with {team.procs[f"agent{r}"].returncode}:\n'
+                        + team.output(f'agent{r}')[-3000:]
+                    )
+            time.sleep(0.1)
         topics = [
             f'/robot{r}/{t}' for r in robots for t in ('odom_input', 'measurements', 'ground_truth')
         ]
