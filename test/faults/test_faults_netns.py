@@ -24,9 +24,8 @@ def leftovers() -> list[str]:
     return [ln for ln in (ns + links).splitlines() if 'dmv' in ln]
 
 
-@pytest.mark.flaky(reruns=1)
-def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
-    before = leftovers()
+def team(procs, tmp_path, *args: str) -> dict:
+    """Run ``dmv-sched team --netns --scheduler sg --duration 30 ARGS``; its JSON report."""
     out = tmp_path / 'team.json'
     p = procs.start(
         [
@@ -39,9 +38,7 @@ def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
             'sg',
             '--duration',
             '30',
-            '--rate',
-            '5',
-            '--compare',
+            *args,
             '--json',
             str(out),
             '--log-dir',
@@ -49,8 +46,14 @@ def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
         ]
     )
     stdout, stderr = p.communicate(timeout=400)
-    assert p.returncode == 0, stdout + stderr
-    rep = json.loads(out.read_text())
+    assert p.returncode == 0, stdout + stderr  # the run completes
+    return json.loads(out.read_text())
+
+
+@pytest.mark.flaky(reruns=1)
+def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
+    before = leftovers()
+    rep = team(procs, tmp_path, '--rate', '5', '--compare')
     # every host's traffic went through its own veth, both ways
     traffic = rep['netns_traffic']
     assert set(traffic) == {'evaluator', 'bag_player', *(f'agent{r}' for r in range(1, 6))}
@@ -66,31 +69,7 @@ def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
 @pytest.mark.skipif(shutil.which('nft') is None, reason='lossy links need nftables (nft)')
 @pytest.mark.parametrize('loss', [10, 30])
 def test_team_over_lossy_links_completes_and_reports(procs, tmp_path, loss):
-    out = tmp_path / 'team.json'
-    p = procs.start(
-        [
-            sys.executable,
-            '-m',
-            'dmv_sched.cli',
-            'team',
-            '--netns',
-            '--loss',
-            str(loss),
-            '--scheduler',
-            'sg',
-            '--duration',
-            '30',
-            '--rate',
-            '2',
-            '--json',
-            str(out),
-            '--log-dir',
-            str(tmp_path / 'logs'),
-        ]
-    )
-    stdout, stderr = p.communicate(timeout=400)
-    assert p.returncode == 0, stdout + stderr  # the run completes
-    rep = json.loads(out.read_text())
+    rep = team(procs, tmp_path, '--loss', str(loss), '--rate', '2')
     assert rep['loss_percent'] == loss
     dropped = sum(rep['dropped_packets'].values())
     received = sum(t['tx_packets'] for t in rep['netns_traffic'].values())  # bridge -> host
