@@ -60,6 +60,12 @@
     max_future: 10.0
     # Retry policy: a teammate that has not processed up to the stamp asked answers "not_ready" and is asked again every 10 ms; after this long [s, wall] the request allows a prediction from its latest belief. Must be < belief_timeout.
     belief_wait: 0.3
+    # Inputs are processed in stamp order once odometry has reached their stamp plus this much [s of message time], so a measurement delivered a little after later odometry (separate topics are not ordered) is not late. 0: no margin.
+    reorder_window: 0.1
+    # When no input at all has arrived for this long [s, wall] (end of data, or a source stopped), inputs still waiting for odometry are processed anyway.
+    idle_flush: 1.0
+    # A measurement step at t uses each measured teammate's latest metadata stamped before t; it waits for metadata stamped at or after t (so that choice is final) from teammates heard within metadata_max_age, at most this long [s, wall], then goes on with what it has.
+    metadata_wait: 0.5
     # A GetBelief request without any answer after this long [s, wall] is sent again (lost request or response), until belief_timeout. Must be < belief_timeout.
     belief_resend: 0.4
     # Rate of pose [Hz of message time]: at each multiple of 1/pose_rate after start_time_ns the latest estimate is published; 0: after every input.

@@ -96,7 +96,10 @@ def run(args) -> int:
         dataset = rep.pop('_dataset')
         print(f' {time.monotonic() - t0:.0f} s; offline engine ...', end='', flush=True)
         t1 = time.monotonic()
-        rep['offline'] = cli_team.offline_reference(dataset, ns)
+        rep['offline'], off_detail = cli_team.offline_reference(dataset, ns)
+        rep['decision_agreement'] = cli_team.decision_agreement(
+            rep['ros'].get('decisions_detail', []), off_detail
+        )
         print(f' {time.monotonic() - t1:.0f} s', flush=True)
         results[name] = rep
     print()
@@ -108,6 +111,12 @@ def run(args) -> int:
             cells = ''.join(f' {cli_team._fmt(fig.get(k)):>15s}' for k, _ in COLUMNS)
             print(f'{name:10s} {run_name:8s}{cells}')
     print()
+    agree = ', '.join(
+        f'{name} {100 * rep["decision_agreement"]:.1f}%'
+        for name, rep in results.items()
+        if rep.get('decision_agreement') is not None
+    )
+    print(f'decisions identical ROS 2 vs offline (candidates and choices): {agree}')
     print(
         'RMSE pos: team position RMSE; NEES in band: fraction of 3-DOF NEES samples in the '
         '95% chi-square band; floats/step, bytes/step: metadata + beliefs exchanged per '

@@ -64,6 +64,84 @@ class Metadata:
     position_cov: tuple[float, float, float] | None = None
 
 
+class MetadataBoard:
+    """The teammates' metadata a robot has received, and what it may use at a stamp.
+
+    A measurement step at ``t`` uses, of each teammate, the latest metadata stamped
+    strictly before ``t`` (:meth:`view`), the same rule as belief requests
+    (:meth:`AgentCore.belief_at` answers bel^-(t) from history before ``t``). The
+    choice is final once a teammate's metadata stamped at or after ``t`` has arrived
+    (:meth:`settled`): metadata arrives in stamp order, so nothing older can still
+    come. This makes what a robot sees independent of message timing: the offline
+    engine and the ROS node, driving this same class, see the same metadata.
+
+    Keeps the last ``depth`` messages per teammate (bounded memory).
+    """
+
+    def __init__(self, depth: int = 64) -> None:
+        """Keep up to ``depth`` messages per teammate."""
+        if depth < 2:
+            raise CoreError(f'MetadataBoard depth must be >= 2; got {depth}')
+        self.depth = int(depth)
+        self._t: dict[int, deque[int]] = {}
+        self._md: dict[int, deque[Metadata]] = {}
+
+    def add(self, md: Metadata) -> bool:
+        """Keep ``md``; False (and not kept) if older than the newest of its sender."""
+        ts = self._t.get(md.agent_id)
+        if ts is None:
+            ts = self._t[md.agent_id] = deque(maxlen=self.depth)
+            self._md[md.agent_id] = deque(maxlen=self.depth)
+        mds = self._md[md.agent_id]
+        if ts and md.stamp_ns < ts[-1]:
+            return False
+        if ts and md.stamp_ns == ts[-1]:
+            mds[-1] = md
+            return True
+        ts.append(md.stamp_ns)
+        mds.append(md)
+        return True
+
+    def newest(self, agent_id: int) -> Metadata | None:
+        """The newest metadata of ``agent_id``, or None."""
+        mds = self._md.get(agent_id)
+        return mds[-1] if mds else None
+
+    def latest(self) -> dict[int, Metadata]:
+        """The newest metadata of every teammate."""
+        return {j: mds[-1] for j, mds in self._md.items() if mds}
+
+    def view(self, t_ns: int, exclude: int | None = None) -> dict[int, Metadata]:
+        """Per teammate, the latest metadata stamped strictly before ``t_ns``."""
+        out: dict[int, Metadata] = {}
+        for j, ts in self._t.items():
+            if j == exclude:
+                continue
+            k = bisect.bisect_left(ts, t_ns) - 1
+            if k >= 0:
+                out[j] = self._md[j][k]
+        return out
+
+    def settled(self, agent_id: int, t_ns: int) -> bool:
+        """True if ``view(t_ns)`` of ``agent_id`` can no longer change."""
+        ts = self._t.get(agent_id)
+        return bool(ts) and ts[-1] >= t_ns
+
+    def drop(self, agent_id: int) -> None:
+        """Forget ``agent_id`` (it restarted, or time jumped)."""
+        self._t.pop(agent_id, None)
+        self._md.pop(agent_id, None)
+
+    def clear(self) -> None:
+        """Forget everything."""
+        self._t.clear()
+        self._md.clear()
+
+    def __len__(self) -> int:
+        """Number of teammates with metadata."""
+        return sum(1 for mds in self._md.values() if mds)
+
+
 @dataclass(frozen=True)
 class RelativeMeasurement:
     """A range-bearing measurement of ``target_id`` by the agent at ``stamp_ns``.
@@ -304,13 +382,29 @@ class AgentCore:
         return propagate_to(b, v, w, int(t_ns), self.config.motion_noise)
 
     def take_metadata(self) -> Metadata | None:
-        """Metadata to broadcast now, or None if the period has not elapsed since the last."""
+        """Metadata to broadcast after a propagation, or None if within the period of the last."""
         t = self._belief.stamp_ns
         period = self.config.metadata_period_ns
         if self._last_meta_ns is not None and period > 0 and t - self._last_meta_ns < period:
             return None
         self._last_meta_ns = t
         return self.metadata()
+
+    def step_metadata(self, t_ns: int) -> Metadata:
+        """Metadata of the prior bel^-(t) at the start of a measurement step (always sent).
+
+        Broadcast before the step waits for anything, it tells teammates stepping at
+        the same time that this robot has reached ``t_ns`` (:meth:`MetadataBoard.settled`),
+        so robots that measure each other at the same stamp never wait on each other.
+        """
+        self._start_at(t_ns)
+        t = max(int(t_ns), self._belief.stamp_ns)
+        b = self.predict(t)
+        self._last_meta_ns = t
+        P = b.P
+        return Metadata(
+            self.config.robot_id, t, b.trace, (float(P[0, 0]), float(P[0, 1]), float(P[1, 1]))
+        )
 
     def begin_step(
         self,

@@ -6,8 +6,11 @@ protocol:
 
 1. events of all robots are processed in time order (odometry before
    measurements at equal stamps, robots by id), deterministically;
-2. after each event a robot may broadcast metadata (``take_metadata``); a robot
-   sees a teammate only through the latest metadata broadcast so far;
+2. after each propagation a robot may broadcast metadata (``take_metadata``, at
+   most one per ``metadata_period_ns``), and at the start of each measurement
+   step it always does (``step_metadata``); a robot stepping at ``t`` sees a
+   teammate only through its latest metadata stamped before ``t``
+   (:class:`~dmv_sched.core.agent.MetadataBoard`, the rule the ROS node applies);
 3. at a measurement step the scheduler chooses from metadata, and only the
    beliefs it asks for are "transferred" (``belief_at`` of the teammate, in the
    protocol's full or compact form), exactly as GetBelief would answer.
@@ -34,7 +37,7 @@ from dmv_sched.core.agent import (
     AgentConfig,
     AgentCore,
     Landmark,
-    Metadata,
+    MetadataBoard,
     RelativeMeasurement,
     StepReport,
 )
@@ -232,12 +235,16 @@ def to_belief_form(b: Belief, form: str) -> Belief:
     return Belief.unchecked(x, P, b.stamp_ns)
 
 
-def _events(dataset, t_start: int) -> tuple[np.ndarray, list]:
-    """Time-ordered events (t, kind 0=odometry 1=measurement, robot, index or slice)."""
+def _events(dataset, init_ns: dict[int, int]) -> tuple[np.ndarray, list]:
+    """Time-ordered events (t, kind 0=odometry 1=measurement, robot, index or slice).
+
+    Robot ``rid``'s events start at ``init_ns[rid]`` (its initialization).
+    """
     t_all, kind_all, rob_all, idx_all = [], [], [], []
     groups: list = []
     for rid in dataset.robot_ids:
         r = dataset.robots[rid]
+        t_start = init_ns[rid]
         keep = np.nonzero(r.odom_t_ns >= t_start)[0]
         t_all.append(r.odom_t_ns[keep])
         kind_all.append(np.zeros(len(keep), dtype=np.int8))
@@ -279,6 +286,23 @@ def start_time(dataset) -> int:
     return max(starts)
 
 
+def init_times(dataset, t_start: int) -> dict[int, int]:
+    """Each robot's initialization: its first ground-truth sample at or after ``t_start``.
+
+    The ROS ``agent`` (``init_from_ground_truth``) initializes at the first ground-truth
+    message it gets at or after ``start_time_ns`` and ignores earlier inputs; the engine
+    does the same, so both runs start from the same prior at the same stamp.
+    """
+    out = {}
+    for rid in dataset.robot_ids:
+        gt = dataset.robots[rid].gt_t_ns
+        k = int(np.searchsorted(gt, t_start, side='left'))
+        if k >= len(gt):
+            raise EvaluationError(f'robot {rid} has no ground truth after the start {t_start} ns')
+        out[rid] = int(gt[k])
+    return out
+
+
 def run_team(
     dataset,
     config: EngineConfig,
@@ -311,10 +335,14 @@ def run_team(
     agents: dict[int, AgentCore] = {}
     schedulers: dict[int, Scheduler] = {}
     recorders: dict[int, TrackRecorder] = {}
+    t_init = init_times(dataset, t_start)
     for rid in robots:
-        gx, gy, gyaw = dataset.ground_truth_at(rid, np.array([t_start]))
+        r = dataset.robots[rid]
+        k = int(np.searchsorted(r.gt_t_ns, t_init[rid]))
         prior = Belief(
-            np.array([gx[0], gy[0], gyaw[0]]), np.diag(config.initial_covariance), int(t_start)
+            np.array([r.gt_x[k], r.gt_y[k], r.gt_yaw[k]]),
+            np.diag(config.initial_covariance),
+            t_init[rid],
         )
         cfg = AgentConfig(
             robot_id=rid,
@@ -342,8 +370,10 @@ def run_team(
         recorders[rid] = TrackRecorder(t_start, config.record_period_ns)
         recorders[rid].add(prior.stamp_ns, prior.x, prior.P)
 
-    board: dict[int, Metadata] = {rid: agents[rid].take_metadata() for rid in robots}
-    events, groups = _events(dataset, t_start)
+    board = MetadataBoard()
+    for rid in robots:
+        board.add(agents[rid].take_metadata())
+    events, groups = _events(dataset, t_init)
     R = config.meas_noise.R
     R_lm = (config.landmark_noise or config.meas_noise).R
     lm_ids = set(landmarks)
@@ -366,8 +396,8 @@ def run_team(
                 )
                 for a in range(lo, hi)
             ]
-            seen = {j: md for j, md in board.items() if j != rid}
-            step = agent.begin_step(t, meas, seen, schedulers[rid])
+            board.add(agent.step_metadata(t))
+            step = agent.begin_step(t, meas, board.view(t, exclude=rid), schedulers[rid])
             transfers = 0
             while not step.done:
                 for j in step.take_requests():
@@ -396,9 +426,10 @@ def run_team(
                         agents if config.oracle else None,
                     )
                 )
-        md = agent.take_metadata()
-        if md is not None:
-            board[rid] = md
+        if kind == 0:
+            md = agent.take_metadata()  # metadata follows propagations (and step starts)
+            if md is not None:
+                board.add(md)
         b = agent.belief
         recorders[rid].add(b.stamp_ns, b.x, b.P)
         if progress is not None and (k % 20000 == 0 or k == n - 1):

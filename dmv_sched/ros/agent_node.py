@@ -62,6 +62,7 @@ from dmv_sched.core.agent import (
     Landmark,
     MeasurementStep,
     Metadata,
+    MetadataBoard,
 )
 from dmv_sched.core.belief import Belief
 from dmv_sched.core.errors import CoreError
@@ -85,6 +86,7 @@ SUMMARY = (
 INPUT_QOS = STREAM_QOS
 
 _ODOM, _GT, _MEAS = 1, 0, 2  # processing order at equal stamps: ground truth, odometry, meas.
+_KIND_NAMES = {_GT: 'ground truth', _ODOM: 'odometry', _MEAS: 'measurements'}
 
 
 def robot_id_from_namespace(namespace: str) -> int | None:
@@ -152,8 +154,10 @@ class AgentNode(Node):
         self.R_landmark = MeasurementNoise(p['landmark_sigma_range'], p['landmark_sigma_bearing']).R
         self.core: AgentCore | None = None
         self.counters: Counter[str] = Counter()
-        self.board: dict[int, Metadata] = {}
+        self.board = MetadataBoard()
         self.board_bytes: dict[int, int] = {}
+        # a measurement step waiting for teammates' metadata: (t, measurements, deadline)
+        self.deferred: tuple[int, list, float] | None = None
         self.queue: list = []
         self.seq = itertools.count()
         self.newest_ns = 0
@@ -211,10 +215,12 @@ class AgentNode(Node):
         # every agent reads the map (one latched message), so landmark measurements are
         # told apart from unknown targets; only use_landmarks agents fuse them
         self.create_subscription(PointCloud2, '/landmarks', self.on_landmarks, LATCHED_QOS)
-        for j in self.teammates:
-            self.create_subscription(
+        self.meta_subs = {
+            j: self.create_subscription(
                 TraceMetadata, f'/robot{j}/trace', self.on_metadata, METADATA_QOS
             )
+            for j in self.teammates
+        }
         self.trace_pub = self.create_publisher(TraceMetadata, 'trace', METADATA_QOS)
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', OUTPUT_QOS)
         self.sched_pub = self.create_publisher(ScheduleDecision, 'schedule', OUTPUT_QOS)
@@ -251,6 +257,15 @@ class AgentNode(Node):
         self.stream_newest[kind] = max(self.stream_newest.get(kind, 0), t_ns)
         if kind == _ODOM:
             self.watermark = max(self.watermark, t_ns)
+        if self.core is not None and t_ns < self.processed_ns:
+            self.counters['late_inputs'] += 1
+            n = self.counters['late_inputs']
+            if n <= 3 or n % 1000 == 0:
+                self.get_logger().warning(
+                    f'late input #{n} ({_KIND_NAMES[kind]} at {t_ns * 1e-9:.3f} s): inputs up '
+                    f'to {self.processed_ns * 1e-9:.3f} s were processed already (odometry '
+                    f'at {self.watermark * 1e-9:.3f} s); raise reorder_window if this recurs'
+                )
         self.newest_ns = max(self.newest_ns, t_ns)
         self.last_input_wall = time.monotonic()
         heapq.heappush(self.queue, (t_ns, kind, next(self.seq), payload))
@@ -324,10 +339,11 @@ class AgentNode(Node):
         except convert.Rejected as err:
             self._reject(err.reason, str(err))
             return
-        old = self.board.get(md.agent_id)
+        old = self.board.newest(md.agent_id)
         if old is not None and md.stamp_ns < old.stamp_ns:
             if old.stamp_ns - md.stamp_ns > int(self.p['time_jump_threshold'] * 1e9):
-                self.board[md.agent_id] = md  # the teammate restarted or time jumped
+                self.board.drop(md.agent_id)  # the teammate restarted or time jumped
+                self.board.add(md)
                 self.counters['metadata_time_jump'] += 1
             else:
                 self.counters['rejected_metadata_out_of_order'] += 1
@@ -339,9 +355,11 @@ class AgentNode(Node):
                 f'our time {self.newest_ns} ns',
             )
             return
-        self.board[md.agent_id] = md
+        self.board.add(md)
         self.board_bytes[md.agent_id] = len(serialize_message(msg))
         self.counters['metadata_received'] += 1
+        if self.deferred is not None and self.deferred[1] and self._metadata_settled():
+            self._start_deferred()
 
     # -- processing --------------------------------------------------------------------
     def on_tick(self) -> None:
@@ -372,14 +390,25 @@ class AgentNode(Node):
                 del self.retry_at[j]
                 self.counters['belief_timeouts'] += 1
                 self._provide(j, None, 'timeout')
-        if self.queue and self.step is None and now - self.last_input_wall > 0.2:
+        if self.deferred is not None and now >= self.deferred[2]:
+            self.counters['metadata_wait_timeouts'] += 1
+            self._start_deferred()
+        if (
+            self.queue
+            and self.step is None
+            and self.deferred is None
+            and now - self.last_input_wall > self.p['idle_flush']
+        ):
             self._drain(flush=True)
         self._send_retries(now)
 
     def _teammates_discovered(self) -> bool:
         """Every teammate's get_belief server and trace publisher is visible."""
-        return all(
-            self.clients_[j].service_is_ready() and self.count_publishers(f'/robot{j}/trace') > 0
+        # matched on both sides (best-effort samples sent before a match are lost, and
+        # the first step would miss them): our metadata publisher with every teammate's
+        # subscription, each of our metadata subscriptions with the teammate's publisher
+        return self.trace_pub.get_subscription_count() >= len(self.teammates) and all(
+            self.clients_[j].service_is_ready() and self.meta_subs[j].get_publisher_count() > 0
             for j in self.teammates
         )
 
@@ -390,9 +419,10 @@ class AgentNode(Node):
         measurement before an odometry backlog; so an input is processed only once
         odometry has reached its stamp (or, with ``flush``, when input has stopped).
         """
-        while self.queue and self.step is None:
+        margin = int(self.p['reorder_window'] * 1e9)
+        while self.queue and self.step is None and self.deferred is None:
             t, kind, _, payload = self.queue[0]
-            if not flush and t > self.watermark:
+            if not flush and t > self.watermark - margin:
                 return
             heapq.heappop(self.queue)
             self._process(t, kind, payload)
@@ -415,7 +445,7 @@ class AgentNode(Node):
                 self._reject('odometry_out_of_order', str(err))
                 return
             self.latency_ms['propagation'].append((time.perf_counter() - w0) * 1e3)
-            self._after_event()
+            self._after_event(propagated=True)
             return
         self._begin_step(t, payload)
 
@@ -444,7 +474,7 @@ class AgentNode(Node):
             f'initialized at {t * 1e-9:.3f} s from {source}: x={x.tolist()}, '
             f'P=diag({list(self.p["initial_covariance"])})'
         )
-        self._after_event()
+        self._after_event(propagated=True)
         return True
 
     def _time_jump(self, newest: int, t_ns: int) -> None:
@@ -459,6 +489,7 @@ class AgentNode(Node):
         self.pending.clear()
         self.retry_at.clear()
         self.step = None
+        self.deferred = None
         self.queue.clear()
         self.board.clear()
         self.core = None
@@ -474,15 +505,19 @@ class AgentNode(Node):
                 PoseStamped, 'ground_truth', self.on_gt, INPUT_QOS
             )
 
-    def _after_event(self) -> None:
+    def _after_event(self, propagated: bool) -> None:
         core = self.core
-        md = core.take_metadata()
-        if md is not None:
-            msg = TraceMetadata()
-            convert.metadata_to_msg(msg, md, self.variant, self.p['frame_id'])
-            self.trace_pub.publish(msg)
+        if propagated:
+            md = core.take_metadata()  # metadata follows propagations, at metadata_rate
+            if md is not None:
+                self._publish_metadata(md)
         if self.pose_period_ns == 0:
             self._publish_pose(core.belief)
+
+    def _publish_metadata(self, md: Metadata) -> None:
+        msg = TraceMetadata()
+        convert.metadata_to_msg(msg, md, self.variant, self.p['frame_id'])
+        self.trace_pub.publish(msg)
 
     def _publish_pose(self, belief: Belief) -> None:
         out = PoseWithCovarianceStamped()
@@ -510,8 +545,35 @@ class AgentNode(Node):
                 self.next_pose_ns += self.pose_period_ns
 
     def _begin_step(self, t: int, meas: list) -> None:
-        w0 = time.perf_counter()
-        self.step = self.core.begin_step(t, meas, dict(self.board), self.scheduler)
+        """Announce the step (metadata of bel^-(t)), then start it once metadata is settled."""
+        self._publish_metadata(self.core.step_metadata(t))
+        self.deferred = (t, meas, time.monotonic() + float(self.p['metadata_wait']))
+        self.step_w0 = time.perf_counter()
+        if self._metadata_settled():
+            self._start_deferred()
+
+    def _metadata_settled(self) -> bool:
+        """The deferred step's view of its measured, live teammates can no longer change."""
+        t, meas, _ = self.deferred
+        max_age = self.core_config.metadata_max_age_ns
+        for m in meas:
+            j = m.target_id
+            if j == self.robot_id or j not in self.team:
+                continue
+            newest = self.board.newest(j)
+            if newest is None or newest.stamp_ns < t - max_age:
+                continue  # not heard from lately: nothing to wait for
+            if not self.board.settled(j, t):
+                return False
+        return True
+
+    def _start_deferred(self) -> None:
+        t, meas, _ = self.deferred
+        self.deferred = None
+        w0 = self.step_w0
+        self.step = self.core.begin_step(
+            t, meas, self.board.view(t, exclude=self.robot_id), self.scheduler
+        )
         # bytes: metadata read and belief exchanges that delivered a belief (the
         # payload, as the offline engine counts it); overhead: retries and failures
         self.step_info = {'wall0': w0, 'bytes': 0, 'overhead_bytes': 0}
@@ -611,7 +673,7 @@ class AgentNode(Node):
         self.counters['measurement_steps'] += 1
         if rep.candidates:
             self._publish_decision(rep, wall_ms)
-        self._after_event()
+        self._after_event(propagated=False)
         self._drain(flush=False)
 
     def _publish_decision(self, rep, wall_ms: float) -> None:
@@ -647,8 +709,9 @@ class AgentNode(Node):
     def on_get_belief(self, request, response):
         """Answer a teammate with our prior belief bel^-(t) at the stamp asked.
 
-        If inputs stamped before that time still wait in our buffer (we lag behind
-        the requester), we answer ``not_ready`` unless the request allows a
+        If our odometry has not reached that time yet, or inputs stamped before it
+        still wait in our buffer (we lag behind the requester), we answer
+        ``not_ready`` unless the request allows a
         prediction; the requester retries, so the answer includes our own earlier
         updates, as the offline engine's would. With nothing pending before the stamp
         the answer is our latest belief propagated to it, as offline. The callback
@@ -678,7 +741,9 @@ class AgentNode(Node):
                 'future_stamp',
                 f'stamp {t} ns is far ahead of robot {self.robot_id} ({self.processed_ns} ns)',
             )
-        if t > self.processed_ns and self._has_unprocessed_before(t):
+        if t > self.processed_ns and (self.watermark < t or self._has_unprocessed_before(t)):
+            # odometry has not reached t (inputs before t may still be in flight) or
+            # inputs before t wait: the answer would lack our own earlier events
             if not request.allow_prediction:
                 self.counters['refused_not_ready'] += 1
                 return self._refuse(
@@ -702,6 +767,8 @@ class AgentNode(Node):
     def _has_unprocessed_before(self, t: int) -> bool:
         """True if inputs stamped before ``t`` wait in the buffer or in a step."""
         if self.step is not None and self.step.stamp_ns < t:
+            return True
+        if self.deferred is not None and self.deferred[0] < t:
             return True
         return bool(self.queue) and self.queue[0][0] < t
 

@@ -208,12 +208,32 @@ def default_bag(scenario: str, start: float, duration: float, seed: int) -> Path
     return path
 
 
+def fastdds_profile() -> Path | None:
+    """The package's Fast DDS profile (``config/fastdds.xml``): installed, else the source tree."""
+    places = [
+        Path(prefix) / 'share' / 'dmv_sched' / 'config' / 'fastdds.xml'
+        for prefix in os.environ.get('AMENT_PREFIX_PATH', sys.prefix).split(os.pathsep)
+        if prefix
+    ]
+    places.append(Path(__file__).resolve().parents[2] / 'config' / 'fastdds.xml')
+    return next((p for p in places if p.is_file()), None)
+
+
 def ros_env() -> dict[str, str]:
-    """Environment for the processes: isolated DDS domain unless the caller set one."""
+    """Environment for the processes: isolated DDS domain unless the caller set one.
+
+    Also the package's Fast DDS profile (50 ms heartbeats, see ``config/fastdds.xml``)
+    unless the caller named a profile file.
+    """
     env = os.environ.copy()
     env.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    profile = fastdds_profile()
+    if profile is not None and not (
+        env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or env.get('FASTDDS_DEFAULT_PROFILES_FILE')
+    ):
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
@@ -648,8 +668,11 @@ def _parse_kill(text: str, robots) -> tuple[int | None, float]:
     return robot_id, seconds
 
 
-def offline_reference(dataset, args) -> dict:
-    """The offline engine on the same data and settings (summary dict)."""
+def offline_reference(dataset, args) -> tuple[dict, list]:
+    """The offline engine on the same data and settings: summary dict, decisions.
+
+    Decisions as the evaluator lists them: [stamp s, robot, candidates, chosen].
+    """
     from dmv_sched.evaluation.engine import EngineConfig, run_team
 
     cfg = EngineConfig(
@@ -662,7 +685,24 @@ def offline_reference(dataset, args) -> dict:
         metadata_period_ns=int(1e9 / args.metadata_rate) if args.metadata_rate > 0 else 0,
         oracle=False,
     )
-    return run_team(dataset, cfg).summary()
+    res = run_team(dataset, cfg)
+    detail = [[d.stamp_ns * 1e-9, d.robot, d.candidate_ids, d.chosen] for d in res.decisions]
+    return res.summary(), detail
+
+
+def decision_agreement(ros_detail: list, offline_detail: list) -> float | None:
+    """Share of the offline engine's decisions the ROS agents made identically.
+
+    Identical: the same robot at the same stamp had the same candidates and chose the
+    same teammates in the same order.
+    """
+    if not offline_detail:
+        return None
+    ros = {(round(d[0], 3), d[1]): (list(d[2]), list(d[3])) for d in ros_detail}
+    same = sum(
+        1 for d in offline_detail if ros.get((round(d[0], 3), d[1])) == (list(d[2]), list(d[3]))
+    )
+    return same / len(offline_detail)
 
 
 KEYS = (
@@ -684,10 +724,14 @@ def run(args) -> int:
     dataset = result.pop('_dataset')
     ros = result['ros']
     if args.compare:
-        result['offline'] = off = offline_reference(dataset, args)
+        off, off_detail = offline_reference(dataset, args)
+        result['offline'] = off
         rm_ros, rm_off = ros.get('rmse_position_m'), off.get('rmse_position_m')
         if rm_ros and rm_off:
             result['rmse_relative_difference'] = abs(rm_ros - rm_off) / rm_off
+        result['decision_agreement'] = decision_agreement(
+            ros.get('decisions_detail', []), off_detail
+        )
     print(
         f'team run over DDS: {args.scheduler}, q={args.q}, rate {args.rate}x, bag {result["bag"]}'
     )
@@ -703,6 +747,11 @@ def run(args) -> int:
         print(
             'position RMSE difference ROS vs offline: '
             f'{100 * result["rmse_relative_difference"]:.2f} %'
+        )
+    if result.get('decision_agreement') is not None:
+        print(
+            'decisions identical to the offline engine (candidates and choices): '
+            f'{100 * result["decision_agreement"]:.1f} %'
         )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2, default=float) + '\n')

@@ -111,7 +111,13 @@ class EvaluatorNode(Node):
     def on_decision(self, r: int, m: ScheduleDecision) -> None:
         """Record one scheduling decision's accounting."""
         self.detail.append(
-            [convert.stamp_ns(m.header.stamp) * 1e-9, r, list(m.candidates), list(m.chosen)]
+            [
+                convert.stamp_ns(m.header.stamp) * 1e-9,
+                r,
+                list(m.candidates),
+                list(m.chosen),
+                [float(v) for v in m.candidate_trace],
+            ]
         )
         self.decisions.append(
             Decision(
@@ -186,7 +192,7 @@ class EvaluatorNode(Node):
             out['step_wall_ms_p50'] = float(np.percentile(wall, 50))
             out['step_wall_ms_p99'] = float(np.percentile(wall, 99))
         out['counters'] = dict(sorted(self.counters.items()))
-        out['decisions_detail'] = self.detail  # [stamp s, robot, candidates, chosen]
+        out['decisions_detail'] = self.detail  # [stamp s, robot, candidates, chosen, their traces]
         out['message_time_s'] = (self.last_stamp - self.first_stamp) * 1e-9
         series = metrics.get('series') or {}
         if 't_s' in series:

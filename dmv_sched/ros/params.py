@@ -280,6 +280,30 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         at_least(0.0),
     ),
     ParamSpec(
+        'reorder_window',
+        0.1,
+        'Inputs are processed in stamp order once odometry has reached their stamp plus '
+        'this much [s of message time], so a measurement delivered a little after later '
+        'odometry (separate topics are not ordered) is not late. 0: no margin.',
+        at_least(0.0),
+    ),
+    ParamSpec(
+        'idle_flush',
+        1.0,
+        'When no input at all has arrived for this long [s, wall] (end of data, or a '
+        'source stopped), inputs still waiting for odometry are processed anyway.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'metadata_wait',
+        0.5,
+        "A measurement step at t uses each measured teammate's latest metadata stamped "
+        'before t; it waits for metadata stamped at or after t (so that choice is final) '
+        'from teammates heard within metadata_max_age, at most this long [s, wall], then '
+        'goes on with what it has.',
+        at_least(0.0),
+    ),
+    ParamSpec(
         'belief_resend',
         0.4,
         'A GetBelief request without any answer after this long [s, wall] is sent again '

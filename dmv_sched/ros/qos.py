@@ -32,10 +32,13 @@ STREAM_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Teammate metadata: only the latest matters, and a lost sample is replaced by the next
-#: (best effort, keep last 1); this also bounds what a flood can queue at the reader.
+#: Teammate metadata: best effort (a lost sample is superseded by the next; no
+#: retransmission traffic on a lossy link), keep last 20: a step at t uses the latest
+#: sample stamped before t, so a reader that falls behind for a moment must still get
+#: the samples around t rather than only the newest (20 samples = 0.4 s of a 5x replay
+#: at 10 Hz). The depth also bounds what a flood can queue at the reader.
 METADATA_QOS = QoSProfile(
-    depth=1,
+    depth=20,
     history=HistoryPolicy.KEEP_LAST,
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,

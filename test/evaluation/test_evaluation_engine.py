@@ -95,13 +95,17 @@ def test_none_is_pure_dead_reckoning(short_real):
     t0 = start_time(ds)
     for rid in ds.robot_ids:
         r = ds.robots[rid]
-        gx, gy, gyaw = ds.ground_truth_at(rid, np.array([t0]))
-        b = Belief(np.array([gx[0], gy[0], gyaw[0]]), np.diag(cfg.initial_covariance), t0)
+        # initialized like the ROS agent: at the first ground-truth sample at or after t0
+        k = int(np.searchsorted(r.gt_t_ns, t0))
+        t_init = int(r.gt_t_ns[k])
+        b = Belief(
+            np.array([r.gt_x[k], r.gt_y[k], r.gt_yaw[k]]), np.diag(cfg.initial_covariance), t_init
+        )
         rec = TrackRecorder(t0, cfg.record_period_ns)
         rec.add(b.stamp_ns, b.x, b.P)
         u = (0.0, 0.0)
         for t, v, w in zip(r.odom_t_ns, r.odom_v, r.odom_w, strict=True):
-            if t < t0:
+            if t < t_init:
                 continue
             b = propagate_to(b, u[0], u[1], int(t), cfg.motion_noise)  # zero-order hold
             u = (float(v), float(w))

@@ -41,22 +41,26 @@ def team(procs, tmp_path, *extra, timeout=400):
     return json.loads(out.read_text())
 
 
-# local_exact with compact beliefs runs over DDS too (`dmv-sched team --scheduler local_exact
-# --metadata-variant position_cov --belief-form compact --compare`), but its difference to the
-# offline engine was 1.8-27% over runs (it ranks on the exact metadata numbers, so the arrival
-# order of teammates' metadata at a shared tick matters): not yet a reliable check (issue 7).
-@pytest.mark.parametrize(('scheduler', 'variant'), [('dnn', ()), ('sg', ())])
+@pytest.mark.parametrize(
+    ('scheduler', 'variant'),
+    [
+        ('dnn', ()),
+        ('sg', ()),
+        # issue 7: exact merit from position_cov metadata, compact (5-number) beliefs
+        ('local_exact', ('--metadata-variant', 'position_cov', '--belief-form', 'compact')),
+    ],
+)
 def test_team_matches_offline_engine(procs, tmp_path, scheduler, variant):
     rep = team(procs, tmp_path, '--scheduler', scheduler, *variant, '--compare')
     ros, off = rep['ros'], rep['offline']
-    # accuracy: the team position RMSE is usually within 1-3% of the offline engine on the
-    # same bag, but DDS timing at a tick shared by all robots changes the information the
-    # agents see, and single runs have differed by up to 13% (issue 6 keeps the 5% target
-    # open); this guards against real breakage (dead reckoning is +340%)
-    assert rep['rmse_relative_difference'] < 0.20, (
+    # accuracy: team position RMSE within 5% of the offline engine on the same bag
+    assert rep['rmse_relative_difference'] < 0.05, (
         ros['rmse_position_m'],
         off['rmse_position_m'],
     )
+    # the agents saw what the offline robots saw: the same teammates chosen at (nearly)
+    # every step (metadata before the stamp, beliefs bel^-(t): independent of DDS timing)
+    assert rep['decision_agreement'] >= 0.9, rep['decision_agreement']
     # nominal run: every belief request answered
     assert ros['failed_requests'] == 0
     assert ros['counters'].get('failed_timeout', 0) == 0
