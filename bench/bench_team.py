@@ -4,7 +4,8 @@ For each scheduler and replay rate it runs ``dmv-sched team --compare`` (player,
 processes and the evaluator on the embedded Dataset 6, paper scenario, a 60 s window)
 and prints the agents' wall latencies (propagation; measurement step with scheduling,
 belief requests and updates: p50 / p99 over all agents), failed requests, and the
-position RMSE difference to the offline engine on the same bag. The last line names,
+position RMSE difference to the offline engine on the same bag, and the share of the
+engine's decisions the agents made identically (same candidates, same choices). The last line names,
 per scheduler, the highest rate at which the ROS result is within 5% of the offline one.
 
     .venv/bin/python bench/bench_team.py [--rates 5,10,20,40] [--schedulers dnn,sg]
@@ -54,6 +55,7 @@ def run(scheduler: str, rate: float, duration: float) -> dict:
 
     return {
         'diff': rep['rmse_relative_difference'],
+        'agree': rep.get('decision_agreement') or 0.0,
         'ros_rmse': rep['ros']['rmse_position_m'],
         'off_rmse': rep['offline']['rmse_position_m'],
         'failed': rep['ros']['failed_requests'],
@@ -72,7 +74,7 @@ def main() -> int:
     args = ap.parse_args()
     print(
         f'{"sched":6s} {"rate":>5s} {"RMSE ROS":>9s} {"offline":>8s} {"diff %":>7s} '
-        f'{"failed":>6s} {"prop p50/p99 ms":>16s} {"step p50/p99 ms":>16s}'
+        f'{"same %":>7s} {"failed":>6s} {"prop p50/p99 ms":>16s} {"step p50/p99 ms":>16s}'
     )
     best = {}
     for sched in args.schedulers.split(','):
@@ -83,7 +85,7 @@ def main() -> int:
                 continue
             print(
                 f'{sched:6s} {rate:5.0f} {r["ros_rmse"]:9.4f} {r["off_rmse"]:8.4f} '
-                f'{100 * r["diff"]:7.2f} {r["failed"]:6d} '
+                f'{100 * r["diff"]:7.2f} {100 * r["agree"]:7.1f} {r["failed"]:6d} '
                 f'{r["prop_p50"]:7.3f}/{r["prop_p99"]:<8.3f} '
                 f'{r["step_p50"]:7.2f}/{r["step_p99"]:<8.2f}',
                 flush=True,
