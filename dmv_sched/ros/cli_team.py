@@ -22,6 +22,7 @@ import hashlib
 import json
 import math
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -136,6 +137,22 @@ def add_parser(subparsers, name: str, help_text: str):
         help='with --netns: drop PCT %% of the UDP packets every host receives',
     )
     p.add_argument(
+        '--delay',
+        type=float,
+        default=0.0,
+        metavar='MS',
+        help='with --netns: hold every frame MS ms on its way between hosts (a userspace '
+        'hub of TAP devices replaces the bridge; the kernel has no netem)',
+    )
+    p.add_argument(
+        '--jitter',
+        type=float,
+        default=0.0,
+        metavar='MS',
+        help='with --netns: standard deviation of that hold [ms] (Gaussian, clamped at 0, '
+        'seeded with --seed; frames may be reordered as on a netem link)',
+    )
+    p.add_argument(
         '--loops',
         type=int,
         default=1,
@@ -239,20 +256,40 @@ def ros_env() -> dict[str, str]:
 
 
 class NetnsHosts:
-    """Separate hosts on one machine: a network namespace per process, veths on a bridge.
+    """Separate hosts on one machine: a network namespace per process, linked by a bridge.
 
-    Each host gets ``eth0`` with 10.213.0.k/24 on a bridge in the root namespace, so DDS
-    discovery (multicast) and traffic cross real interfaces; Fast DDS is told to use
-    UDPv4 only (``FASTDDS_BUILTIN_TRANSPORTS``), since shared memory would bypass them.
+    Each host gets ``eth0`` with 10.213.0.k/24, so DDS discovery (multicast) and traffic
+    cross real interfaces; Fast DDS is told to use UDPv4 only (``FASTDDS_BUILTIN_TRANSPORTS``),
+    since shared memory would bypass them. Without delay, ``eth0`` is a veth on a bridge in
+    the root namespace. With ``delay_ms`` or ``jitter_ms`` (this kernel has no ``sch_netem``)
+    the bridge is a userspace hub instead (``dmv_sched.ros.linkemu``): ``eth0`` is a TAP
+    device of that process, which holds every frame for ``delay_ms`` plus Gaussian jitter
+    of standard deviation ``jitter_ms`` (seeded with ``seed``) before passing it on.
     Everything is created here and removed by ``down()``, also after errors.
     """
 
-    def __init__(self, names: list[str]) -> None:
+    def __init__(
+        self,
+        names: list[str],
+        delay_ms: float = 0.0,
+        jitter_ms: float = 0.0,
+        seed: int = 1,
+    ) -> None:
         """One host per name; interface names carry the process id."""
+        if delay_ms < 0 or jitter_ms < 0:
+            raise TeamError(f'delay and jitter must be >= 0 ms; got {delay_ms!r}, {jitter_ms!r}')
         self.tag = f'{os.getpid() % 100000:05d}'
         self.bridge = f'dmvbr{self.tag}'
         self.hosts = {name: f'dmv{self.tag}h{k}' for k, name in enumerate(names)}
         self.veths = {name: f'dmv{self.tag}v{k}' for k, name in enumerate(names)}
+        self.taps = {name: f'dmv{self.tag}t{k}' for k, name in enumerate(names)}
+        self.delay_ms = float(delay_ms)
+        self.jitter_ms = float(jitter_ms)
+        self.seed = seed
+        self.emulated = self.delay_ms > 0 or self.jitter_ms > 0
+        self.hub: subprocess.Popen | None = None
+        self.hub_summary: dict | None = None  # the hub's exit summary, after down()
+        self._hub_err = None
 
     @staticmethod
     def _ip(*args: str) -> None:
@@ -263,18 +300,90 @@ class NetnsHosts:
             )
 
     def up(self) -> None:
-        """Create the bridge, the namespaces and their links."""
-        self._ip('link', 'add', self.bridge, 'type', 'bridge')
-        self._ip('link', 'set', self.bridge, 'up')
+        """Create the bridge (or start the hub), the namespaces and their links."""
+        if self.emulated:
+            self._start_hub()
+        else:
+            self._ip('link', 'add', self.bridge, 'type', 'bridge')
+            self._ip('link', 'set', self.bridge, 'up')
         for k, (name, ns) in enumerate(self.hosts.items()):
-            veth = self.veths[name]
             self._ip('netns', 'add', ns)
-            self._ip('link', 'add', veth, 'type', 'veth', 'peer', 'name', 'eth0', 'netns', ns)
-            self._ip('link', 'set', veth, 'master', self.bridge, 'up')
+            if self.emulated:
+                tap = self.taps[name]
+                self._ip('link', 'set', tap, 'netns', ns)
+                self._ip('-n', ns, 'link', 'set', tap, 'name', 'eth0')
+            else:
+                veth = self.veths[name]
+                self._ip('link', 'add', veth, 'type', 'veth', 'peer', 'name', 'eth0', 'netns', ns)
+                self._ip('link', 'set', veth, 'master', self.bridge, 'up')
             self._ip('-n', ns, 'addr', 'add', f'10.213.0.{k + 1}/24', 'dev', 'eth0')
             self._ip('-n', ns, 'link', 'set', 'eth0', 'up')
             self._ip('-n', ns, 'link', 'set', 'lo', 'up')
             self._ip('-n', ns, 'route', 'add', 'default', 'dev', 'eth0')
+
+    def _start_hub(self, timeout_s: float = 10.0) -> None:
+        """Start the link emulator with one TAP per host; wait for ``LINKEMU_READY``."""
+        self._hub_err = tempfile.TemporaryFile(mode='w+')
+        self.hub = subprocess.Popen(
+            [
+                sys.executable,
+                str(Path(__file__).with_name('linkemu.py')),
+                '--taps',
+                ','.join(self.taps.values()),
+                '--delay-ms',
+                repr(self.delay_ms),
+                '--jitter-ms',
+                repr(self.jitter_ms),
+                '--seed',
+                str(self.seed),
+                '--watch-stdin',  # gone with us, even if we are killed
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self._hub_err,
+            start_new_session=True,  # a Ctrl-C of the team must not cut the links first
+        )
+        deadline = time.monotonic() + timeout_s
+        line = b''
+        while not line.endswith(b'\n'):
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self.hub.stdout], [], [], left)[0]:
+                break
+            chunk = os.read(self.hub.stdout.fileno(), 256)
+            if not chunk:
+                break
+            line += chunk
+        if line.strip() != b'LINKEMU_READY':
+            self._stop_hub(grace_s=1.0)
+            self._hub_err.seek(0)
+            err = self._hub_err.read().strip()
+            raise TeamError(
+                f'the link emulator did not start within {timeout_s:.0f} s '
+                f'(got {line.decode(errors="replace").strip()!r}): {err or "no output"} '
+                '(--delay/--jitter need root and /dev/net/tun)'
+            )
+
+    def _stop_hub(self, grace_s: float = 5.0) -> None:
+        """SIGTERM the hub, SIGKILL after ``grace_s``; keep its summary."""
+        hub = self.hub
+        if hub is None:
+            return
+        if hub.poll() is None:
+            hub.terminate()
+            try:
+                hub.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                hub.kill()
+                hub.wait()
+        for f in (hub.stdin, hub.stdout):
+            if f is not None:
+                f.close()
+        self.hub = None
+        if self._hub_err is not None:
+            self._hub_err.seek(0)
+            self.hub_summary = _last_json(self._hub_err.read(), 'linkemu')
+            self._hub_err.close()
+            self._hub_err = None
 
     def set_loss(self, percent: float) -> None:
         """Drop ``percent`` % of the UDP packets each host receives (nftables, random)."""
@@ -324,29 +433,42 @@ class NetnsHosts:
         return ['ip', 'netns', 'exec', self.hosts[name]]
 
     def traffic(self) -> dict[str, dict[str, int]]:
-        """Bytes and packets through each host's link so far."""
+        """Bytes and packets through each host's link so far.
+
+        Seen from the link: ``rx`` is what the host sent, ``tx`` what it was given. On the
+        bridge that is the root end of the veth; with the hub, ``eth0`` in the namespace
+        counts the other way round, so its figures are swapped.
+        """
         out = {}
         for name, veth in self.veths.items():
-            res = subprocess.run(
-                ['ip', '-s', '-j', 'link', 'show', veth], capture_output=True, text=True
-            )
+            if self.emulated:
+                cmd = ['ip', '-n', self.hosts[name], '-s', '-j', 'link', 'show', 'eth0']
+            else:
+                cmd = ['ip', '-s', '-j', 'link', 'show', veth]
+            res = subprocess.run(cmd, capture_output=True, text=True)
             if res.returncode == 0 and res.stdout.strip():
                 st = json.loads(res.stdout)[0]['stats64']
+                rx, tx = (st['tx'], st['rx']) if self.emulated else (st['rx'], st['tx'])
                 out[name] = {
-                    'rx_bytes': st['rx']['bytes'],
-                    'tx_bytes': st['tx']['bytes'],
-                    'rx_packets': st['rx']['packets'],
-                    'tx_packets': st['tx']['packets'],
+                    'rx_bytes': rx['bytes'],
+                    'tx_bytes': tx['bytes'],
+                    'rx_packets': rx['packets'],
+                    'tx_packets': tx['packets'],
                 }
         return out
 
     def down(self) -> None:
-        """Remove everything ``up()`` created (best effort, idempotent)."""
+        """Remove everything ``up()`` created (best effort, idempotent).
+
+        The hub goes first: closing its TAP devices removes them from the namespaces.
+        """
+        self._stop_hub()
         for ns in self.hosts.values():
             subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
-        for veth in self.veths.values():
-            subprocess.run(['ip', 'link', 'del', veth], capture_output=True)
-        subprocess.run(['ip', 'link', 'del', self.bridge], capture_output=True)
+        for link in [*self.veths.values(), *(self.taps.values() if self.emulated else ())]:
+            subprocess.run(['ip', 'link', 'del', link], capture_output=True)
+        if not self.emulated:
+            subprocess.run(['ip', 'link', 'del', self.bridge], capture_output=True)
 
 
 class Team:
@@ -448,13 +570,22 @@ def run_team_over_dds(args) -> dict:
     hosts = None
     if args.loss and not args.netns:
         raise TeamError('--loss works on the links between hosts: add --netns')
+    if (args.delay or args.jitter) and not args.netns:
+        raise TeamError('--delay and --jitter work on the links between hosts: add --netns')
+    if args.delay < 0 or args.jitter < 0:
+        raise TeamError(f'--delay and --jitter must be >= 0 ms; got {args.delay}, {args.jitter}')
     if args.netns:
-        hosts = NetnsHosts(['evaluator', 'bag_player', *(f'agent{r}' for r in robots)])
+        hosts = NetnsHosts(
+            ['evaluator', 'bag_player', *(f'agent{r}' for r in robots)],
+            delay_ms=args.delay,
+            jitter_ms=args.jitter,
+            seed=args.seed,
+        )
         try:
             hosts.up()
             if args.loss:
                 hosts.set_loss(args.loss)
-        except TeamError:
+        except BaseException:
             hosts.down()
             raise
     team = Team(log_dir, hosts)
@@ -651,6 +782,9 @@ def run_team_over_dds(args) -> dict:
         'netns_traffic': traffic,
         'loss_percent': args.loss,
         'dropped_packets': dropped,
+        'delay_ms': args.delay,
+        'jitter_ms': args.jitter,
+        'link_emulator': hosts.hub_summary if hosts is not None else None,
         '_dataset': dataset,
     }
 

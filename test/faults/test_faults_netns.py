@@ -1,12 +1,16 @@
 """Separate hosts: every process in its own network namespace, DDS through real interfaces."""
 
 import json
+import math
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 
 import pytest
+
+from dmv_sched.ros.cli_team import NetnsHosts
 
 pytestmark = [
     pytest.mark.netns,
@@ -80,4 +84,95 @@ def test_team_over_lossy_links_completes_and_reports(procs, tmp_path, loss):
     assert ros['rmse_position_m'] is not None and ros['rmse_position_m'] < 1.0
     assert ros['decisions'] > 0
     assert 'failed_requests' in ros
+    assert leftovers() == []
+
+
+RECEIVER = """
+import json, socket, sys, time
+n = int(sys.argv[1])
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+s.bind(('10.213.0.2', 47000))
+s.settimeout(10.0)
+print('READY', flush=True)
+lat = {}
+try:
+    while len(lat) < n:
+        data = s.recv(2048)
+        now = time.monotonic_ns()
+        seq, sent = (int(v) for v in data.split(b' ')[:2])
+        if seq >= 0:
+            lat[seq] = (now - sent) * 1e-6
+except socket.timeout:
+    pass
+print(json.dumps(lat))
+"""
+
+SENDER = """
+import socket, sys, time
+n = int(sys.argv[1])
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+dst = ('10.213.0.2', 47000)
+s.sendto(b'-1 0 warm-up (ARP)', dst)
+time.sleep(0.5)
+for k in range(n):
+    s.sendto(b'%d %d ' % (k, time.monotonic_ns()) + b'x' * 200, dst)
+    time.sleep(0.005)
+"""
+
+
+def test_link_emulator_delays_datagrams_between_namespaces(procs):
+    """The hub alone, no ROS: UDP from one namespace to the other, one-way latency measured.
+
+    Both namespaces share CLOCK_MONOTONIC, so the sender's timestamp in the datagram and
+    the receiver's clock give the time the datagram spent in transit.
+    """
+    n = 300
+    before = leftovers()
+    hosts = NetnsHosts(['a', 'b'], delay_ms=50.0, jitter_ms=10.0, seed=7)
+    try:
+        hosts.up()
+        assert hosts.hub is not None and hosts.hub.poll() is None
+        rx = procs.start([*hosts.prefix('b'), sys.executable, '-c', RECEIVER, str(n)])
+        assert rx.stdout.readline().strip() == 'READY'
+        tx = procs.start([*hosts.prefix('a'), sys.executable, '-c', SENDER, str(n)])
+        assert tx.wait(timeout=30) == 0, tx.stderr.read()
+        out, err = rx.communicate(timeout=30)
+        assert rx.returncode == 0, err
+        traffic = hosts.traffic()
+    finally:
+        hosts.down()
+    lat = list(json.loads(out.strip().splitlines()[-1]).values())
+    assert len(lat) == n  # no loss asked, none happened
+    median, sd = statistics.median(lat), statistics.stdev(lat)
+    assert 45.0 <= median <= 65.0, (median, sd)
+    assert 5.0 <= sd <= 20.0, (median, sd)
+    # the hub saw every datagram and reported its counters at exit
+    summary = hosts.hub_summary
+    assert summary is not None and summary['queue_dropped'] == 0
+    assert summary['ports'][hosts.taps['a']]['rx_frames'] >= n
+    assert summary['ports'][hosts.taps['b']]['tx_frames'] >= n
+    assert traffic['a']['rx_packets'] >= n and traffic['b']['tx_packets'] >= n
+    assert hosts.hub is None
+    assert leftovers() == before
+
+
+def test_team_over_delayed_links_completes_and_reports(procs, tmp_path):
+    rep = team(procs, tmp_path, '--delay', '50', '--jitter', '10', '--rate', '2')
+    assert rep['delay_ms'] == 50 and rep['jitter_ms'] == 10
+    # every host's traffic crossed the hub, both ways
+    traffic = rep['netns_traffic']
+    assert set(traffic) == {'evaluator', 'bag_player', *(f'agent{r}' for r in range(1, 6))}
+    for host, t in traffic.items():
+        assert t['rx_bytes'] > 50_000 and t['tx_bytes'] > 50_000, (host, t)
+    hub = rep['link_emulator']
+    assert hub is not None and hub['delay_ms'] == 50 and hub['queue_dropped'] == 0
+    ros = rep['ros']
+    # it kept localizing and every agent kept deciding
+    rmse = ros['rmse_position_m']
+    assert rmse is not None and math.isfinite(rmse) and rmse < 1.0
+    assert {d[1] for d in ros['decisions_detail']} == set(range(1, 6))
+    assert set(rep['agents']) == {f'agent{r}' for r in range(1, 6)}
+    for name, counters in rep['agents'].items():
+        assert counters.get('measurement_steps', 0) > 0, (name, counters)
     assert leftovers() == []
