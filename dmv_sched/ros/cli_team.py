@@ -18,6 +18,7 @@ DDS isolation: unless set, ``ROS_DOMAIN_ID`` is chosen from the process id and
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import math
@@ -289,6 +290,7 @@ class NetnsHosts:
         self.emulated = self.delay_ms > 0 or self.jitter_ms > 0
         self.hub: subprocess.Popen | None = None
         self.hub_summary: dict | None = None  # the hub's exit summary, after down()
+        self.hub_stderr = ''
         self._hub_err = None
 
     @staticmethod
@@ -350,16 +352,17 @@ class NetnsHosts:
             if left <= 0 or not select.select([self.hub.stdout], [], [], left)[0]:
                 break
             chunk = os.read(self.hub.stdout.fileno(), 256)
-            if not chunk:
+            if not chunk:  # it exited (or closed stdout): give it a moment to finish
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.hub.wait(timeout=2.0)
                 break
             line += chunk
         if line.strip() != b'LINKEMU_READY':
+            code = self.hub.poll()
             self._stop_hub(grace_s=1.0)
-            self._hub_err.seek(0)
-            err = self._hub_err.read().strip()
+            what = f'exited with {code}' if code is not None else f'not ready in {timeout_s:.0f} s'
             raise TeamError(
-                f'the link emulator did not start within {timeout_s:.0f} s '
-                f'(got {line.decode(errors="replace").strip()!r}): {err or "no output"} '
+                f'the link emulator {what}: {self.hub_stderr.strip() or "no output"} '
                 '(--delay/--jitter need root and /dev/net/tun)'
             )
 
@@ -381,7 +384,8 @@ class NetnsHosts:
         self.hub = None
         if self._hub_err is not None:
             self._hub_err.seek(0)
-            self.hub_summary = _last_json(self._hub_err.read(), 'linkemu')
+            self.hub_stderr = self._hub_err.read()
+            self.hub_summary = _last_json(self.hub_stderr, 'linkemu')
             self._hub_err.close()
             self._hub_err = None
 
