@@ -96,10 +96,7 @@ def run(args) -> int:
         dataset = rep.pop('_dataset')
         print(f' {time.monotonic() - t0:.0f} s; offline engine ...', end='', flush=True)
         t1 = time.monotonic()
-        rep['offline'], off_detail = cli_team.offline_reference(dataset, ns)
-        rep['decision_agreement'] = cli_team.decision_agreement(
-            rep['ros'].get('decisions_detail', []), off_detail
-        )
+        rep.update(cli_team.compare_with_offline(dataset, ns, rep['ros']))
         print(f' {time.monotonic() - t1:.0f} s', flush=True)
         results[name] = rep
     print()

@@ -64,6 +64,10 @@ class Metadata:
     position_cov: tuple[float, float, float] | None = None
 
 
+def _stamp(md: Metadata) -> int:
+    return md.stamp_ns
+
+
 class MetadataBoard:
     """The teammates' metadata a robot has received, and what it may use at a stamp.
 
@@ -83,23 +87,17 @@ class MetadataBoard:
         if depth < 2:
             raise CoreError(f'MetadataBoard depth must be >= 2; got {depth}')
         self.depth = int(depth)
-        self._t: dict[int, deque[int]] = {}
         self._md: dict[int, deque[Metadata]] = {}
 
     def add(self, md: Metadata) -> bool:
         """Keep ``md``; False (and not kept) if older than the newest of its sender."""
-        ts = self._t.get(md.agent_id)
-        if ts is None:
-            ts = self._t[md.agent_id] = deque(maxlen=self.depth)
-            self._md[md.agent_id] = deque(maxlen=self.depth)
-        mds = self._md[md.agent_id]
-        if ts and md.stamp_ns < ts[-1]:
+        mds = self._md.setdefault(md.agent_id, deque(maxlen=self.depth))
+        if mds and md.stamp_ns < mds[-1].stamp_ns:
             return False
-        if ts and md.stamp_ns == ts[-1]:
+        if mds and md.stamp_ns == mds[-1].stamp_ns:
             mds[-1] = md
-            return True
-        ts.append(md.stamp_ns)
-        mds.append(md)
+        else:
+            mds.append(md)
         return True
 
     def newest(self, agent_id: int) -> Metadata | None:
@@ -107,34 +105,28 @@ class MetadataBoard:
         mds = self._md.get(agent_id)
         return mds[-1] if mds else None
 
-    def latest(self) -> dict[int, Metadata]:
-        """The newest metadata of every teammate."""
-        return {j: mds[-1] for j, mds in self._md.items() if mds}
-
     def view(self, t_ns: int, exclude: int | None = None) -> dict[int, Metadata]:
         """Per teammate, the latest metadata stamped strictly before ``t_ns``."""
         out: dict[int, Metadata] = {}
-        for j, ts in self._t.items():
+        for j, mds in self._md.items():
             if j == exclude:
                 continue
-            k = bisect.bisect_left(ts, t_ns) - 1
+            k = bisect.bisect_left(mds, t_ns, key=_stamp) - 1
             if k >= 0:
-                out[j] = self._md[j][k]
+                out[j] = mds[k]
         return out
 
     def settled(self, agent_id: int, t_ns: int) -> bool:
         """True if ``view(t_ns)`` of ``agent_id`` can no longer change."""
-        ts = self._t.get(agent_id)
-        return bool(ts) and ts[-1] >= t_ns
+        newest = self.newest(agent_id)
+        return newest is not None and newest.stamp_ns >= t_ns
 
     def drop(self, agent_id: int) -> None:
         """Forget ``agent_id`` (it restarted, or time jumped)."""
-        self._t.pop(agent_id, None)
         self._md.pop(agent_id, None)
 
     def clear(self) -> None:
         """Forget everything."""
-        self._t.clear()
         self._md.clear()
 
     def __len__(self) -> int:
@@ -352,9 +344,9 @@ class AgentCore:
         self.counters['propagations'] += 1
         return self._belief
 
-    def metadata(self) -> Metadata:
-        """Metadata of the latest belief (both variants' numbers)."""
-        b = self._belief
+    def metadata(self, belief: Belief | None = None) -> Metadata:
+        """Metadata (both variants' numbers) of ``belief``, default the latest belief."""
+        b = self._belief if belief is None else belief
         P = b.P
         return Metadata(
             self.config.robot_id,
@@ -399,12 +391,8 @@ class AgentCore:
         """
         self._start_at(t_ns)
         t = max(int(t_ns), self._belief.stamp_ns)
-        b = self.predict(t)
         self._last_meta_ns = t
-        P = b.P
-        return Metadata(
-            self.config.robot_id, t, b.trace, (float(P[0, 0]), float(P[0, 1]), float(P[1, 1]))
-        )
+        return self.metadata(self.predict(t))
 
     def begin_step(
         self,

@@ -286,8 +286,8 @@ def start_time(dataset) -> int:
     return max(starts)
 
 
-def init_times(dataset, t_start: int) -> dict[int, int]:
-    """Each robot's initialization: its first ground-truth sample at or after ``t_start``.
+def init_samples(dataset, t_start: int) -> dict[int, int]:
+    """Each robot's initialization: index of its first ground-truth sample at ``t_start`` or later.
 
     The ROS ``agent`` (``init_from_ground_truth``) initializes at the first ground-truth
     message it gets at or after ``start_time_ns`` and ignores earlier inputs; the engine
@@ -299,7 +299,7 @@ def init_times(dataset, t_start: int) -> dict[int, int]:
         k = int(np.searchsorted(gt, t_start, side='left'))
         if k >= len(gt):
             raise EvaluationError(f'robot {rid} has no ground truth after the start {t_start} ns')
-        out[rid] = int(gt[k])
+        out[rid] = k
     return out
 
 
@@ -335,10 +335,11 @@ def run_team(
     agents: dict[int, AgentCore] = {}
     schedulers: dict[int, Scheduler] = {}
     recorders: dict[int, TrackRecorder] = {}
-    t_init = init_times(dataset, t_start)
+    first_gt = init_samples(dataset, t_start)
+    t_init: dict[int, int] = {}
     for rid in robots:
-        r = dataset.robots[rid]
-        k = int(np.searchsorted(r.gt_t_ns, t_init[rid]))
+        r, k = dataset.robots[rid], first_gt[rid]
+        t_init[rid] = int(r.gt_t_ns[k])
         prior = Belief(
             np.array([r.gt_x[k], r.gt_y[k], r.gt_yaw[k]]),
             np.diag(config.initial_covariance),

@@ -123,6 +123,7 @@ class AgentNode(Node):
         self.teammates = tuple(j for j in team if j != rid)
         self.form = FULL if p['belief_form'] == 'full' else COMPACT
         self.pose_period_ns = int(round(1e9 / p['pose_rate'])) if p['pose_rate'] > 0 else 0
+        self.reorder_ns = int(p['reorder_window'] * 1e9)
         if p['belief_resend'] >= p['belief_timeout']:
             raise ParameterError(
                 f'belief_resend ({p["belief_resend"]} s) must be shorter than belief_timeout '
@@ -156,8 +157,9 @@ class AgentNode(Node):
         self.counters: Counter[str] = Counter()
         self.board = MetadataBoard()
         self.board_bytes: dict[int, int] = {}
-        # a measurement step waiting for teammates' metadata: (t, measurements, deadline)
-        self.deferred: tuple[int, list, float] | None = None
+        # a measurement step waiting for teammates' metadata:
+        # (t, measurements, deadline [monotonic s], wall start [perf_counter s])
+        self.deferred: tuple[int, list, float, float] | None = None
         self.queue: list = []
         self.seq = itertools.count()
         self.newest_ns = 0
@@ -258,9 +260,8 @@ class AgentNode(Node):
         if kind == _ODOM:
             self.watermark = max(self.watermark, t_ns)
         if self.core is not None and t_ns < self.processed_ns:
-            self.counters['late_inputs'] += 1
-            n = self.counters['late_inputs']
-            if n <= 3 or n % 1000 == 0:
+            n = self._count('late_inputs')
+            if n:
                 self.get_logger().warning(
                     f'late input #{n} ({_KIND_NAMES[kind]} at {t_ns * 1e-9:.3f} s): inputs up '
                     f'to {self.processed_ns * 1e-9:.3f} s were processed already (odometry '
@@ -358,7 +359,7 @@ class AgentNode(Node):
         self.board.add(md)
         self.board_bytes[md.agent_id] = len(serialize_message(msg))
         self.counters['metadata_received'] += 1
-        if self.deferred is not None and self.deferred[1] and self._metadata_settled():
+        if self.deferred is not None and self._metadata_settled():
             self._start_deferred()
 
     # -- processing --------------------------------------------------------------------
@@ -419,10 +420,9 @@ class AgentNode(Node):
         measurement before an odometry backlog; so an input is processed only once
         odometry has reached its stamp (or, with ``flush``, when input has stopped).
         """
-        margin = int(self.p['reorder_window'] * 1e9)
         while self.queue and self.step is None and self.deferred is None:
             t, kind, _, payload = self.queue[0]
-            if not flush and t > self.watermark - margin:
+            if not flush and t > self.watermark - self.reorder_ns:
                 return
             heapq.heappop(self.queue)
             self._process(t, kind, payload)
@@ -547,14 +547,14 @@ class AgentNode(Node):
     def _begin_step(self, t: int, meas: list) -> None:
         """Announce the step (metadata of bel^-(t)), then start it once metadata is settled."""
         self._publish_metadata(self.core.step_metadata(t))
-        self.deferred = (t, meas, time.monotonic() + float(self.p['metadata_wait']))
-        self.step_w0 = time.perf_counter()
+        deadline = time.monotonic() + float(self.p['metadata_wait'])
+        self.deferred = (t, meas, deadline, time.perf_counter())
         if self._metadata_settled():
             self._start_deferred()
 
     def _metadata_settled(self) -> bool:
         """The deferred step's view of its measured, live teammates can no longer change."""
-        t, meas, _ = self.deferred
+        t, meas, _, _ = self.deferred
         max_age = self.core_config.metadata_max_age_ns
         for m in meas:
             j = m.target_id
@@ -568,9 +568,8 @@ class AgentNode(Node):
         return True
 
     def _start_deferred(self) -> None:
-        t, meas, _ = self.deferred
+        t, meas, _, w0 = self.deferred
         self.deferred = None
-        w0 = self.step_w0
         self.step = self.core.begin_step(
             t, meas, self.board.view(t, exclude=self.robot_id), self.scheduler
         )
@@ -779,10 +778,15 @@ class AgentNode(Node):
         return response
 
     # -- diagnostics ----------------------------------------------------------------------
+    def _count(self, key: str) -> int:
+        """Count one ``key`` event; its number if worth a log line (the first 3, every 1000th)."""
+        self.counters[key] += 1
+        n = self.counters[key]
+        return n if n <= 3 or n % 1000 == 0 else 0
+
     def _reject(self, reason: str, detail: str) -> None:
-        self.counters[f'rejected_{reason}'] += 1
-        n = self.counters[f'rejected_{reason}']
-        if n <= 3 or n % 1000 == 0:
+        n = self._count(f'rejected_{reason}')
+        if n:
             self.get_logger().warning(f'rejected ({reason}, #{n}): {detail}')
 
     def final_belief(self) -> dict | None:

@@ -278,7 +278,9 @@ class NetnsHosts:
     ) -> None:
         """One host per name; interface names carry the process id."""
         if delay_ms < 0 or jitter_ms < 0:
-            raise TeamError(f'delay and jitter must be >= 0 ms; got {delay_ms!r}, {jitter_ms!r}')
+            raise TeamError(
+                f'--delay and --jitter must be >= 0 ms; got {delay_ms!r}, {jitter_ms!r}'
+            )
         self.tag = f'{os.getpid() % 100000:05d}'
         self.bridge = f'dmvbr{self.tag}'
         self.hosts = {name: f'dmv{self.tag}h{k}' for k, name in enumerate(names)}
@@ -469,10 +471,9 @@ class NetnsHosts:
         self._stop_hub()
         for ns in self.hosts.values():
             subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
-        for link in [*self.veths.values(), *(self.taps.values() if self.emulated else ())]:
+        links = self.taps.values() if self.emulated else [*self.veths.values(), self.bridge]
+        for link in links:
             subprocess.run(['ip', 'link', 'del', link], capture_output=True)
-        if not self.emulated:
-            subprocess.run(['ip', 'link', 'del', self.bridge], capture_output=True)
 
 
 class Team:
@@ -576,8 +577,6 @@ def run_team_over_dds(args) -> dict:
         raise TeamError('--loss works on the links between hosts: add --netns')
     if (args.delay or args.jitter) and not args.netns:
         raise TeamError('--delay and --jitter work on the links between hosts: add --netns')
-    if args.delay < 0 or args.jitter < 0:
-        raise TeamError(f'--delay and --jitter must be >= 0 ms; got {args.delay}, {args.jitter}')
     if args.netns:
         hosts = NetnsHosts(
             ['evaluator', 'bag_player', *(f'agent{r}' for r in robots)],
@@ -828,6 +827,21 @@ def offline_reference(dataset, args) -> tuple[dict, list]:
     return res.summary(), detail
 
 
+def compare_with_offline(dataset, args, ros: dict) -> dict:
+    """The offline engine's figures beside the ROS run's ``ros`` report.
+
+    Keys: ``offline`` (its summary), ``rmse_relative_difference`` (of the team position
+    RMSE, when both have one) and ``decision_agreement`` (:func:`decision_agreement`).
+    """
+    off, off_detail = offline_reference(dataset, args)
+    out = {'offline': off}
+    rm_ros, rm_off = ros.get('rmse_position_m'), off.get('rmse_position_m')
+    if rm_ros and rm_off:
+        out['rmse_relative_difference'] = abs(rm_ros - rm_off) / rm_off
+    out['decision_agreement'] = decision_agreement(ros.get('decisions_detail', []), off_detail)
+    return out
+
+
 def decision_agreement(ros_detail: list, offline_detail: list) -> float | None:
     """Share of the offline engine's decisions the ROS agents made identically.
 
@@ -862,14 +876,7 @@ def run(args) -> int:
     dataset = result.pop('_dataset')
     ros = result['ros']
     if args.compare:
-        off, off_detail = offline_reference(dataset, args)
-        result['offline'] = off
-        rm_ros, rm_off = ros.get('rmse_position_m'), off.get('rmse_position_m')
-        if rm_ros and rm_off:
-            result['rmse_relative_difference'] = abs(rm_ros - rm_off) / rm_off
-        result['decision_agreement'] = decision_agreement(
-            ros.get('decisions_detail', []), off_detail
-        )
+        result.update(compare_with_offline(dataset, args, ros))
     print(
         f'team run over DDS: {args.scheduler}, q={args.q}, rate {args.rate}x, bag {result["bag"]}'
     )

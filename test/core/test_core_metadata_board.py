@@ -48,7 +48,7 @@ def test_memory_is_bounded_per_teammate():
     board = MetadataBoard(depth=4)
     for t in range(1, 1001):
         board.add(md(2, t))
-    assert len(board._t[2]) == 4 and len(board._md[2]) == 4
+    assert len(board._md[2]) == 4
     assert board.view(10**6)[2].stamp_ns == 1000
     assert 2 not in board.view(996)  # the older samples are gone
     board.drop(2)
