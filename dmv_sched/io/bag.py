@@ -19,9 +19,10 @@ topic                             type                                          
                                   rotation about z)
 ``/landmarks``                    ``sensor_msgs/msg/PointCloud2``, once at the    latched
                                   bag start, frame ``map``: one point per
-                                  landmark with FLOAT64 fields ``x y z
-                                  sigma_x sigma_y`` [m] and UINT32 ``id``
-                                  (subject number)
+                                  landmark with FLOAT32 ``x y z`` [m] (what
+                                  rviz2's PointCloud2 display reads), UINT32
+                                  ``id`` (subject number) and FLOAT64
+                                  ``sigma_x sigma_y`` [m]; 32-byte points
 ================================  =============================================  ==========
 
 QoS: *stream* is reliable, volatile, keep-last depth 100; *latched* is reliable,
@@ -88,6 +89,7 @@ __all__ = [
     'measurements_topic',
     'odom_topic',
     'read_bag',
+    'stored_landmarks',
     'write_bag',
 ]
 
@@ -110,9 +112,24 @@ _KIND_TYPES = {
     'ground_truth': POSE_STAMPED,
 }
 _KEY = 'dmv_sched.'
-_POINT_FIELDS = ('x', 'y', 'z', 'sigma_x', 'sigma_y', 'id')
-_POINT_STEP = 48
-_FLOAT64, _UINT32 = 8, 6
+_FLOAT32, _FLOAT64, _UINT32 = 7, 8, 6  # sensor_msgs/PointField datatypes
+#: Point layout written: (name, offset [bytes], PointField datatype). x, y, z are FLOAT32
+#: because rviz2's PointCloud2 display accepts no other type for them; the float32
+#: rounding of a surveyed position is below 1 um within 100 m. Clouds written before
+#: (every field FLOAT64, 48-byte points) are still read: decode_landmarks follows each
+#: field's declared datatype and offset.
+_POINT_LAYOUT = (
+    ('x', 0, _FLOAT32),
+    ('y', 4, _FLOAT32),
+    ('z', 8, _FLOAT32),
+    ('id', 12, _UINT32),
+    ('sigma_x', 16, _FLOAT64),
+    ('sigma_y', 24, _FLOAT64),
+)
+_POINT_FIELDS = tuple(name for name, _, _ in _POINT_LAYOUT)
+_POINT_STEP = 32
+#: datatypes accepted per field when reading (float fields: either width)
+_READ_TYPES = {_FLOAT32: 'f4', _FLOAT64: 'f8', _UINT32: 'u4'}
 
 
 def odom_topic(robot: int) -> str:
@@ -301,15 +318,13 @@ def _landmark_cloud(store: object, landmarks: Mapping[int, Landmark], t_ns: int)
     types = store.types  # type: ignore[attr-defined]
     PointField = types['sensor_msgs/msg/PointField']
     ids = sorted(landmarks)
-    points = np.zeros(len(ids), dtype=_point_dtype(False))
+    layout = {name: (off, dt) for name, off, dt in _POINT_LAYOUT}
+    points = np.zeros(len(ids), dtype=_point_dtype(False, layout, _POINT_STEP))
     for k, lid in enumerate(ids):
         lm = landmarks[lid]
-        points[k] = (lm.x, lm.y, 0.0, lm.sigma_x, lm.sigma_y, lid)
+        points[k] = (lm.x, lm.y, 0.0, lid, lm.sigma_x, lm.sigma_y)
     fields = [
-        PointField(name=name, offset=off, datatype=dt, count=1)
-        for name, off, dt in zip(
-            _POINT_FIELDS, (0, 8, 16, 24, 32, 40), (_FLOAT64,) * 5 + (_UINT32,), strict=True
-        )
+        PointField(name=name, offset=off, datatype=dt, count=1) for name, off, dt in _POINT_LAYOUT
     ]
     return types[POINT_CLOUD2](
         header=types['std_msgs/msg/Header'](stamp=_stamp(store, t_ns), frame_id=WORLD_FRAME),
@@ -324,23 +339,34 @@ def _landmark_cloud(store: object, landmarks: Mapping[int, Landmark], t_ns: int)
     )
 
 
-def _point_dtype(
-    bigendian: bool, offsets: Mapping[str, int] | None = None, step: int = _POINT_STEP
-) -> np.dtype:
+def _point_dtype(bigendian: bool, layout: Mapping[str, tuple[int, int]], step: int) -> np.dtype:
+    """The numpy dtype of a point: ``layout`` maps field name -> (offset, PointField datatype)."""
     order = '>' if bigendian else '<'
-    offs = offsets or dict(zip(_POINT_FIELDS, (0, 8, 16, 24, 32, 40), strict=True))
     return np.dtype(
         {
             'names': list(_POINT_FIELDS),
-            'formats': [f'{order}f8'] * 5 + [f'{order}u4'],
-            'offsets': [offs[n] for n in _POINT_FIELDS],
+            'formats': [f'{order}{_READ_TYPES[layout[n][1]]}' for n in _POINT_FIELDS],
+            'offsets': [layout[n][0] for n in _POINT_FIELDS],
             'itemsize': step,
         }
     )
 
 
+def stored_landmarks(landmarks: Mapping[int, Landmark]) -> dict[int, Landmark]:
+    """``landmarks`` as a bag stores them: positions rounded to float32 (the cloud's x, y)."""
+    return {
+        lid: Landmark(
+            float(np.float32(lm.x)), float(np.float32(lm.y)), float(lm.sigma_x), float(lm.sigma_y)
+        )
+        for lid, lm in landmarks.items()
+    }
+
+
 def decode_landmarks(cloud: object) -> dict[int, Landmark]:
     """Landmarks of a ``/landmarks`` PointCloud2 message (rosbags or rclpy object).
+
+    x, y, z and the sigmas may be FLOAT32 or FLOAT64 (bags written before x, y, z became
+    FLOAT32 have FLOAT64 everywhere), ``id`` UINT32; offsets are the message's own.
 
     Raises:
         BagError: a field is missing or of an unexpected type.
@@ -348,16 +374,18 @@ def decode_landmarks(cloud: object) -> dict[int, Landmark]:
     """
     fields = {f.name: f for f in cloud.fields}  # type: ignore[attr-defined]
     for name in _POINT_FIELDS:
-        want = _UINT32 if name == 'id' else _FLOAT64
-        if name not in fields or int(fields[name].datatype) != want:
+        want = (_UINT32,) if name == 'id' else (_FLOAT32, _FLOAT64)
+        if name not in fields or int(fields[name].datatype) not in want:
+            got = int(fields[name].datatype) if name in fields else None
             msg = (
-                f'landmark cloud lacks a field {name!r} of PointField datatype {want}; '
-                f'it has {sorted(fields)}: write it with dmv_sched.io.bag.write_bag'
+                f'landmark cloud: field {name!r} must have PointField datatype '
+                f'{" or ".join(map(str, want))}, got {got} (fields {sorted(fields)}); '
+                'write it with dmv_sched.io.bag.write_bag'
             )
             raise BagError(msg)
     dtype = _point_dtype(
         bool(cloud.is_bigendian),  # type: ignore[attr-defined]
-        {n: int(fields[n].offset) for n in _POINT_FIELDS},
+        {n: (int(fields[n].offset), int(fields[n].datatype)) for n in _POINT_FIELDS},
         int(cloud.point_step),  # type: ignore[attr-defined]
     )
     count = int(cloud.width) * int(cloud.height)  # type: ignore[attr-defined]

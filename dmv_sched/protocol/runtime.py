@@ -44,6 +44,7 @@ from dmv_sched.core.errors import CoreError
 from dmv_sched.core.scheduling import Scheduler
 from dmv_sched.protocol.answering import Answer, AnswerView, ResultCode, answer
 from dmv_sched.protocol.idle import INPUT_IDLE
+from dmv_sched.protocol.mapwatch import MapWatch
 from dmv_sched.protocol.reorder import Clock, InputKind, ReorderBuffer
 from dmv_sched.protocol.requests import BeliefRequests, Transport
 
@@ -177,6 +178,7 @@ class AgentRuntime:
         self._wall0 = 0.0
         self.next_pose_ns: int | None = None
         self.latency_ms: dict[str, list[float]] = {'propagation': [], 'measurement_step': []}
+        self.map_watch = MapWatch(core_config.use_landmarks)
 
     # -- inputs --------------------------------------------------------------------------
     def push(self, t_ns: int, kind: InputKind, payload: Any) -> None:
@@ -204,6 +206,7 @@ class AgentRuntime:
         self.core_config = dataclasses.replace(self.core_config, landmarks=dict(landmarks))
         if self.core is not None:
             self.core.config = self.core_config
+        self.map_watch.map_arrived()
         self.out.log(False, f'landmark map: {len(landmarks)} landmarks')
 
     def on_metadata(self, md: Metadata, nbytes: int) -> None:
@@ -313,6 +316,9 @@ class AgentRuntime:
                 return
             self.latency_ms['propagation'].append((self.perf() - w0) * 1e3)
             self._after_event(propagated=True)
+            warning = self.map_watch.check(t)
+            if warning:
+                self.out.log(True, warning)
             return
         self._begin_step(t, payload)
 
@@ -530,7 +536,11 @@ class AgentRuntime:
             ok, message = False, f'{timeouts} timeouts, {rejected} rejected'
         else:
             ok, message = True, 'localizing'
+        if self.map_watch.missing:
+            ok, message = False, f'{message}; no landmark map (use_landmarks is set)'
         values = {k: str(v) for k, v in sorted(counters.items())}
+        if self.map_watch.wanted:
+            values['landmark_map'] = 'received' if self.map_watch.arrived else 'missing'
         for key, lat in self.latency_summary().items():
             values[f'{key}_latency_p50_ms'] = f'{lat["p50"]:.4f}'
             values[f'{key}_latency_p99_ms'] = f'{lat["p99"]:.4f}'

@@ -16,6 +16,11 @@ as rosbag2's player has). At the end it publishes ``replay_end`` (latched; the b
 time of its last record), which the evaluator waits for. SIGINT/SIGTERM stop it between
 two records: it stops publishing, then the context goes away (exit 0).
 
+Transient-local topics (the landmark map, recorded once at the bag's first stamp) are
+state, not a stream: with ``start_offset`` > 0 the player first publishes, for each of them,
+the latest record stamped before the window's start (once, before it waits for the team),
+so a window that starts later still carries the map; the summary names what it latched.
+
 Usage::
 
     ros2 run dmv_sched bag_player --ros-args -p bag:=/path/to/bag -p rate:=5.0
@@ -35,6 +40,7 @@ from pathlib import Path
 import rclpy
 import rclpy.clock
 from builtin_interfaces.msg import Time
+from rclpy.qos import DurabilityPolicy
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
@@ -93,6 +99,7 @@ class BagPlayer(StartupParameterNode):
         if missing:
             raise PlayerError(f'bag_player: topics {sorted(missing)} are not in {path}')
         self.pubs = {}
+        self.latched_topics: set[str] = set()  # transient local: state, not a stream
         self.robots: set[int] = set()
         for conn in self.connections:
             cls = message_class(conn.msgtype, conn.topic)
@@ -102,6 +109,8 @@ class BagPlayer(StartupParameterNode):
                 qos = qos_from_bag(offered, default=LATCHED_QOS)
             if conn.topic not in self.pubs:
                 self.pubs[conn.topic] = self.create_publisher(cls, relative(conn.topic), qos)
+                if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                    self.latched_topics.add(conn.topic)
             m = re.match(r'/?robot(\d+)/', conn.topic)
             if m:
                 self.robots.add(int(m.group(1)))
@@ -115,6 +124,7 @@ class BagPlayer(StartupParameterNode):
             self.create_publisher(Clock, '/clock', CLOCK_QOS) if values['publish_clock'] else None
         )
         self.counts: Counter[str] = Counter()
+        self.latched: dict[str, int] = {}  # topic -> stamp of the record latched before start
         # latched: the evaluator finishes once the replay has ended and the agents are quiet
         self.end_pub = self.create_publisher(Time, 'replay_end', LATCHED_QOS)
         self.last_ns = 0
@@ -196,6 +206,7 @@ class BagPlayer(StartupParameterNode):
         tick_ns = int(1e9 / self.params['clock_rate'])
         wall0 = time.monotonic()
         lag_max = 0.0
+        self.latch_before(start_ns)
         if not self.wait_for_team(stop) or stop.sleep(self.params['start_delay']):
             return self._summary(wall0, lag_max, stopped=True)
         print('PLAYING', flush=True)  # the team runner times fault injection from here
@@ -229,6 +240,28 @@ class BagPlayer(StartupParameterNode):
         self.end_pub.publish(end)
         return self._summary(wall0, lag_max)
 
+    def latch_before(self, start_ns: int) -> dict[str, int]:
+        """Publish each transient-local topic's latest record stamped before ``start_ns``.
+
+        A window that starts after a latched record (the landmark map is recorded once, at
+        the bag's first stamp) would otherwise never carry it. Records at or after
+        ``start_ns`` are played in the window as usual. Returns topic -> stamp published.
+        """
+        conns = [c for c in self.connections if c.topic in self.latched_topics]
+        if not conns or start_ns <= self.reader.start_time:
+            return {}
+        last: dict[str, tuple[int, bytes]] = {}
+        for conn, t_ns, raw in self.reader.messages(connections=conns, stop=start_ns):
+            last[conn.topic] = (t_ns, raw)  # time order: the latest wins
+        for topic, (t_ns, raw) in sorted(last.items()):
+            self.pubs[topic].publish(raw)
+            self.latched[topic] = t_ns
+            self.get_logger().info(
+                f'{topic}: latched its record of {t_ns * 1e-9:.3f} s (before the start '
+                f'{start_ns * 1e-9:.3f} s; transient local, so late joiners get it too)'
+            )
+        return dict(self.latched)
+
     @staticmethod
     def _sleep_until(target: float, stop: StopSignal) -> float:
         """Sleep until monotonic ``target`` (or a stop); how late we already were [s]."""
@@ -249,6 +282,7 @@ class BagPlayer(StartupParameterNode):
             'wall_s': round(wall, 3),
             'messages_per_s': round(total / wall, 1) if wall > 0 else 0.0,
             'max_lag_s': round(lag_max, 4),
+            'latched_before_start': dict(sorted(self.latched.items())),
         }
 
 

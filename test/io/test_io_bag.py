@@ -22,8 +22,10 @@ from dmv_sched.io.bag import (
     measurements_topic,
     odom_topic,
     read_bag,
+    stored_landmarks,
     write_bag,
 )
+from dmv_sched.io.errors import BagError
 from dmv_sched.io.msgtypes import typestore
 from dmv_sched.io.synthetic import synthesize_measurements
 from dmv_sched.io.utias import Dataset
@@ -76,7 +78,7 @@ def _decode_with_rosbags(path) -> dict[str, list]:
 
 def _assert_same_records(dataset: Dataset, decoded: dict[str, list], sigmas=(0.147, 0.1)):
     cov = (sigmas[0] ** 2, 0.0, 0.0, sigmas[1] ** 2)
-    assert decoded[LANDMARKS_TOPIC] == [dataset.landmarks]
+    assert decoded[LANDMARKS_TOPIC] == [stored_landmarks(dataset.landmarks)]
     for rid, robot in dataset.robots.items():
         odom = decoded.get(odom_topic(rid), [])
         assert [r[0] for r in odom] == robot.odom_t_ns.tolist()
@@ -97,7 +99,7 @@ def _assert_same_records(dataset: Dataset, decoded: dict[str, list], sigmas=(0.1
 
 def _assert_same_dataset(a: Dataset, b: Dataset):
     assert a.name == b.name and a.robot_ids == b.robot_ids
-    assert a.landmarks == b.landmarks and a.barcodes == b.barcodes
+    assert stored_landmarks(a.landmarks) == b.landmarks and a.barcodes == b.barcodes
     for rid in a.robot_ids:
         ra, rb = a.robots[rid], b.robots[rid]
         for name in (
@@ -173,6 +175,75 @@ def test_layout_qos_and_metadata(minute: Dataset, tmp_path):
     _assert_same_records(minute, _decode_with_rosbags(bag), sigmas=(0.2, 0.05))
     # rosbag2 metadata version 8 is the one ROS 2 Jazzy reads.
     assert 'version: 8' in (bag / 'metadata.yaml').read_text()
+
+
+def _cloud_fields(bag) -> tuple[object, list[tuple[str, int, int]]]:
+    store = typestore()
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == LANDMARKS_TOPIC]
+        (_, _, raw), *_ = reader.messages(conns)
+        cloud = store.deserialize_cdr(raw, conns[0].msgtype)
+    return cloud, [(f.name, int(f.offset), int(f.datatype)) for f in cloud.fields]
+
+
+def test_landmark_cloud_has_float32_xyz_for_rviz(minute: Dataset, tmp_path):
+    # rviz2's PointCloud2 display accepts x, y, z only as FLOAT32 (PointField 7)
+    bag = tmp_path / 'lm'
+    write_bag(minute, bag)
+    cloud, fields = _cloud_fields(bag)
+    assert fields == [
+        ('x', 0, 7),
+        ('y', 4, 7),
+        ('z', 8, 7),
+        ('id', 12, 6),
+        ('sigma_x', 16, 8),
+        ('sigma_y', 24, 8),
+    ]
+    assert cloud.point_step == 32 and cloud.row_step == 32 * cloud.width
+    assert cloud.width == len(minute.landmarks) == 15 and cloud.header.frame_id == 'map'
+    xyz = np.frombuffer(bytes(cloud.data), dtype='<f4').reshape(-1, 8)[:, :3]
+    want = [(lm.x, lm.y, 0.0) for _, lm in sorted(minute.landmarks.items())]
+    np.testing.assert_allclose(xyz, want, rtol=0, atol=1e-6)  # float32 rounding only
+    # the roundtrip keeps the sigmas exactly and the positions to float32
+    back = read_bag(bag).landmarks
+    assert back == stored_landmarks(minute.landmarks)
+    for lid, lm in minute.landmarks.items():
+        assert abs(back[lid].x - lm.x) < 1e-6 and back[lid].sigma_x == lm.sigma_x
+
+
+def test_landmark_clouds_of_the_former_float64_layout_are_still_read(minute: Dataset):
+    # before x, y, z became FLOAT32: six FLOAT64/UINT32 fields at 8-byte offsets, 48 bytes
+    store = typestore()
+    T = store.types
+    ids = sorted(minute.landmarks)
+    dt = np.dtype({'names': ['x', 'y', 'z', 's', 't', 'id'],
+                   'formats': ['<f8'] * 5 + ['<u4'],
+                   'offsets': [0, 8, 16, 24, 32, 40], 'itemsize': 48})  # fmt: skip
+    pts = np.zeros(len(ids), dtype=dt)
+    for k, lid in enumerate(ids):
+        lm = minute.landmarks[lid]
+        pts[k] = (lm.x, lm.y, 0.0, lm.sigma_x, lm.sigma_y, lid)
+    fields = [
+        T['sensor_msgs/msg/PointField'](name=n, offset=8 * k, datatype=8 if k < 5 else 6, count=1)
+        for k, n in enumerate(('x', 'y', 'z', 'sigma_x', 'sigma_y', 'id'))
+    ]
+    cloud = T['sensor_msgs/msg/PointCloud2'](
+        header=T['std_msgs/msg/Header'](
+            stamp=T['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id='map'
+        ),
+        height=1,
+        width=len(ids),
+        fields=fields,
+        is_bigendian=False,
+        point_step=48,
+        row_step=48 * len(ids),
+        data=np.frombuffer(pts.tobytes(), dtype=np.uint8),
+        is_dense=True,
+    )
+    assert decode_landmarks(cloud) == minute.landmarks  # exact: the old layout is float64
+    cloud.fields[0].datatype = 2  # UINT8 x: refused, naming the field and what it takes
+    with pytest.raises(BagError, match=r"field 'x' must have PointField datatype 7 or 8, got 2"):
+        decode_landmarks(cloud)
 
 
 def test_iter_raw_is_time_ordered(minute: Dataset, tmp_path):

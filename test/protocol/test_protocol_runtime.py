@@ -7,6 +7,7 @@ import numpy as np
 from dmv_sched.core.agent import (
     AgentConfig,
     BeliefForm,
+    MapPoint,
     Metadata,
     MetadataVariant,
     RelativeMeasurement,
@@ -57,7 +58,7 @@ class Ports:
         self.gt_wanted.append(wanted)
 
 
-def runtime(clock, q=1):
+def runtime(clock, q=1, **config_kw):
     settings = RuntimeSettings(
         robot_id=1,
         team=(1, 2, 3),
@@ -78,7 +79,7 @@ def runtime(clock, q=1):
         initial_covariance=(0.01, 0.01, 0.01),
     )
     ports = Ports()
-    config = AgentConfig(robot_id=1, team=(1, 2, 3), q=q)
+    config = AgentConfig(robot_id=1, team=(1, 2, 3), q=q, **config_kw)
     rt = AgentRuntime(settings, config, MetadataHeuristic(), ports, ports, clock=clock)
     return rt, ports
 
@@ -164,3 +165,31 @@ def test_a_time_jump_back_resets_the_runtime(clock):
     assert ports.gt_wanted == [False, True, False]
     # ground truth, then the odometry at the same stamp; the one at 10.2 s waits (window)
     assert rt.core.belief.stamp_ns == 10 * S and len(rt.buffer) == 1
+
+
+def test_landmark_aided_agent_without_a_map_says_so_once_and_in_diagnostics(clock):
+    rt, ports = runtime(clock, use_landmarks=True)
+    assert rt.map_watch.wanted and not runtime(clock)[0].map_watch.wanted
+    rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
+    for k in range(80):  # 8 s of odometry, no map
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    said = [t for t in ports.logs if 'no landmark map has arrived' in t]
+    assert len(said) == 1 and 'after 5.0 s of input' in said[0]
+    ok, message, values = rt.status()
+    assert not ok and message == 'localizing; no landmark map (use_landmarks is set)'
+    assert values['landmark_map'] == 'missing'
+    # the map arrives: OK again, nothing more said
+    rt.set_landmarks({6: MapPoint(np.array([1.0, 2.0]), np.diag([1e-4, 1e-4]))})
+    rt.push(T0 + 81 * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    ok, message, values = rt.status()
+    assert ok and message == 'localizing' and values['landmark_map'] == 'received'
+    assert len([t for t in ports.logs if 'no landmark map' in t]) == 1
+
+
+def test_the_map_warning_waits_five_seconds_of_input(clock):
+    rt, ports = runtime(clock, use_landmarks=True)
+    rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
+    for k in range(50):  # 4.9 s: not yet
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    assert rt.status()[0] and not any('landmark map' in t for t in ports.logs)
+    assert rt.status()[2]['landmark_map'] == 'missing'

@@ -45,6 +45,11 @@ def main() -> int:
         rclpy.spin_once(node, timeout_sec=0.1)
         if len(records) != n:
             n, last = len(records), time.monotonic()
+    # /clock ticks are published just before the records they precede, on another topic:
+    # let the last ones that are still on their way arrive
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
     print(json.dumps({'records': records, 'clocks': clocks}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()

@@ -124,3 +124,50 @@ def test_player_help_lists_parameters():
     assert res.returncode == 0
     for name in ('bag', 'rate', 'start_offset', 'loops', 'publish_clock'):
         assert f'  {name} (' in res.stdout
+
+
+def test_start_offset_still_publishes_the_latched_landmark_map(procs, tmp_path, ds6):
+    # the map is recorded once, at the bag's first stamp; a window starting 1 s later
+    # carried no map before (landmark-aided robots then ran without aiding, silently)
+    from dmv_sched.io.bag import stored_landmarks, write_bag
+
+    window = ds6.slice(300.0, 3.0)
+    bag = tmp_path / 'bag'
+    write_bag(window, bag)
+    t_first = window.time_range()[0]
+    peer = procs.start([sys.executable, str(HERE / 'peer_landmarks.py'), '/robot1/odom_input'])
+    assert peer.stdout.readline().strip() == 'READY'
+    player = procs.start(
+        [
+            str(PLAYER),
+            '--ros-args',
+            '-p',
+            f'bag:={bag}',
+            '-p',
+            'start_offset:=1.0',
+            '-p',
+            'rate:=2.0',
+            '-p',
+            'topics:=["/landmarks","/robot1/odom_input"]',
+            '-p',
+            'wait_ready:=false',
+            '-p',
+            'drain_time:=0.5',
+        ]
+    )
+    out, _ = peer.communicate(timeout=90)
+    pout, perr = player.communicate(timeout=60)
+    assert player.returncode == 0, perr
+    got = json.loads(out.strip().splitlines()[-1])
+    # exactly one map, the bag's (and the window's odometry, all of it)
+    assert [c['stamp_ns'] for c in got['clouds']] == [t_first]
+    assert (
+        got['clouds'][0]['ids'] == sorted(stored_landmarks(window.landmarks)) == list(range(6, 21))
+    )
+    assert got['clouds'][0]['frame_id'] == 'map'
+    odom = window.robots[1].odom_t_ns
+    start = t_first + 1_000_000_000
+    assert got['odom'] == odom[odom >= start].tolist()
+    summary = json.loads(pout.strip().splitlines()[-1])['bag_player']
+    assert summary['latched_before_start'] == {'/landmarks': t_first}
+    assert summary['per_topic'].get('/landmarks', 0) == 0  # not in the window itself
