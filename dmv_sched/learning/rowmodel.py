@@ -7,10 +7,12 @@ out-of-distribution guard (:class:`GuardedLearned`). It must not train, and it n
 numpy and onnxruntime.
 
 The guard: the model card stores the training split's feature ranges
-(``feature_ranges``); the graph reports, per call, how far the candidates' features lie
-outside them (``excess``: 0 when all are inside, NaN for an undefined feature). A ranking
-with a candidate outside (or a non-finite input) leaves the fast path; the numpy reference
-features then say which candidates are outside (:meth:`RowSurrogate.outside`), and
+(``feature_ranges``); the graph reports, per candidate, how far its features lie outside
+them (``excess``: 0 inside, NaN for an undefined feature). A ranking with a candidate
+outside (or a non-finite input) leaves the fast path; the graph's per-row excess says which
+candidates are outside (a graph of the earlier layout sums the excess over the rows: then
+the numpy reference features say it, :meth:`RowSurrogate.outside`; an undefined feature is
+diagnosed by them in both layouts), and
 
 - ``position_cov`` models: each candidate outside is ranked by the exact local merit
   (:class:`~dmv_sched.core.scheduling.LocalExact`'s trace(P_i+), the same units as the
@@ -62,6 +64,8 @@ class RowSurrogate:
         metadata: the metadata variant the rows carry ('trace' or 'position_cov').
         ranges: (lo, hi) float64 (F,) arrays of the card's ``feature_ranges``.
         width: row columns K.
+        per_row: True if the graph's ``excess`` is per row (N, 1), False for the earlier
+            layout's sum over rows (1, 1).
     """
 
     def __init__(self, path: Path, card: Mapping, session, spec: FeatureSpec) -> None:
@@ -78,6 +82,7 @@ class RowSurrogate:
         )
         self.width = self.algebra.width
         self._session = session
+        self.per_row = list(session.get_outputs()[1].shape) == ['N', 1]
 
     @classmethod
     def load(cls, path: str | Path, card: Mapping | None = None) -> RowSurrogate:
@@ -124,7 +129,12 @@ class RowSurrogate:
         width = len(ROW_COLUMNS) + len(META_COLUMNS[spec.metadata])
         ins = [(i.name, i.type, list(i.shape)) for i in session.get_inputs()]
         outs = [o.name for o in session.get_outputs()]
-        if ins != [(ROWS_INPUT, 'tensor(double)', ['N', width])] or outs != list(ROW_OUTPUTS):
+        ex_shape = list(session.get_outputs()[-1].shape)
+        if (
+            ins != [(ROWS_INPUT, 'tensor(double)', ['N', width])]
+            or outs != list(ROW_OUTPUTS)
+            or ex_shape not in (['N', 1], [1, 1])
+        ):
             raise LearningError(
                 f'surrogate {str(path)!r} has inputs {ins} and outputs {outs}; a row graph of '
                 f'{spec.name!r} takes {ROWS_INPUT!r} double [N, {width}] and gives '
@@ -133,10 +143,15 @@ class RowSurrogate:
         return cls(path, card, session, spec)
 
     def run(self, rows: np.ndarray) -> tuple[np.ndarray, float]:
-        """(trace (m,), excess) of float64 rows (m, K); the general path."""
+        """(trace (m,), excess summed over the rows) of float64 rows (m, K)."""
+        trace, excess = self.run_rows(rows)
+        return trace, float(excess.sum())
+
+    def run_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(trace (m,), excess (m,) per row, or (1,) summed in the earlier layout)."""
         rows = np.ascontiguousarray(rows, dtype=np.float64)
         trace, excess = self._session.run(list(ROW_OUTPUTS), {ROWS_INPUT: rows})
-        return trace[:, 0], float(excess[0, 0])
+        return trace[:, 0], excess[:, 0]
 
     def features(self, rows: np.ndarray) -> np.ndarray:
         """The numpy reference features of ``rows`` (spec order), float64 (m, F)."""
@@ -184,8 +199,8 @@ class RowRanker:
 
     Per call it writes robot i's belief and each candidate's (z, R, metadata) into a float64
     buffer an onnxruntime IOBinding reads in place (one binding per row count m), and the
-    graph writes the predicted traces and the guard's ``reach_max`` into preallocated
-    outputs: no feature code, no per-call allocation, no input dict. Not thread-safe (one
+    graph writes the predicted traces and the guard's excess into preallocated outputs: no
+    feature code, no per-call allocation, no input dict. Not thread-safe (one
     per robot / scheduler); more than ``max_rows`` candidates go through the general path.
     """
 
@@ -198,7 +213,7 @@ class RowRanker:
         self._x = np.zeros((self.max_rows, K))
         self._flat = self._x.reshape(-1)
         self._y = np.zeros((self.max_rows, 1))
-        self._excess = np.zeros((1, 1))
+        self._excess = np.zeros((self.max_rows if surrogate.per_row else 1, 1))
         self._runs: dict[int, tuple] = {}
         self._pc = surrogate.metadata == 'position_cov'
         import onnxruntime as ort
@@ -211,7 +226,8 @@ class RowRanker:
         ort = self._ort
         b = self.surrogate._session.io_binding()
         b.bind_ortvalue_input(ROWS_INPUT, ort.OrtValue.ortvalue_from_numpy(self._x[:m]))
-        for name, arr in zip(ROW_OUTPUTS, (self._y[:m], self._excess), strict=True):
+        ex = self._excess[:m] if self.surrogate.per_row else self._excess
+        for name, arr in zip(ROW_OUTPUTS, (self._y[:m], ex), strict=True):
             b.bind_ortvalue_output(name, ort.OrtValue.ortvalue_from_numpy(arr))
         entry = (b, b._iobinding)
         self._runs[m] = entry
@@ -234,8 +250,11 @@ class RowRanker:
                 out.append(c.trace)
         return out
 
-    def __call__(self, own: Belief, candidates: Sequence[Candidate]) -> tuple[np.ndarray, float]:
-        """(predicted traces (m,) -- a view, valid until the next call -- and the excess).
+    def __call__(
+        self, own: Belief, candidates: Sequence[Candidate]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(predicted traces (m,), excess (m,) per row or (1,) summed): views, valid until
+        the next call.
 
         An excess other than 0 (a candidate outside the training ranges, or NaN: an
         undefined feature) is for the caller to handle.
@@ -243,11 +262,12 @@ class RowRanker:
         m = len(candidates)
         if m > self.max_rows:
             rows = np.array(self.rows(own, candidates), dtype=np.float64).reshape(m, self._K)
-            return self.surrogate.run(rows)
+            return self.surrogate.run_rows(rows)
         self._flat[: m * self._K] = self.rows(own, candidates)
         entry = self._runs.get(m) or self._binding(m)
         self._run(entry[1], self._opts)
-        return self._y[:m, 0], float(self._excess[0, 0])
+        ex = self._excess[:m, 0] if self.surrogate.per_row else self._excess[:, 0]
+        return self._y[:m, 0], ex
 
     def last_rows(self, m: int) -> np.ndarray:
         """A copy of the rows of the last call with m candidates."""
@@ -292,19 +312,22 @@ class GuardedLearned(Scheduler):
         trace, excess = self.ranker(own, candidates)
         self.rankings += 1
         self.candidates += len(candidates)
-        if excess == 0.0:  # every candidate inside the training ranges (False for NaN)
+        if not any(excess.tolist()):  # every candidate inside the ranges (NaN is truthy)
             merit = trace.copy()
             return merit.argsort(kind='stable').tolist(), merit
-        return self._guarded(own, candidates, trace.copy())
+        return self._guarded(own, candidates, trace.copy(), excess)
 
-    def _guarded(self, own, candidates, trace):
+    def _guarded(self, own, candidates, trace, excess):
         s = self.surrogate
-        rows = np.array(self.ranker.rows(own, candidates), dtype=np.float64).reshape(
-            len(candidates), s.width
-        )
-        F = s.features(rows)  # once: the diagnosis and the guard's mask read the same
-        s.diagnose(rows, F)  # raises on undefined features, naming the input
-        outside = outside_box(F, *s.ranges)
+        if s.per_row and np.isfinite(excess).all():
+            outside = excess > 0.0  # the graph's own per-row guard: no numpy features
+        else:
+            rows = np.array(self.ranker.rows(own, candidates), dtype=np.float64).reshape(
+                len(candidates), s.width
+            )
+            F = s.features(rows)  # once: the diagnosis and the guard's mask read the same
+            s.diagnose(rows, F)  # raises on undefined features, naming the input
+            outside = outside_box(F, *s.ranges)
         n_out = int(outside.sum())
         self.ood_rankings += 1
         self.ood_candidates += n_out

@@ -118,6 +118,22 @@ def test_onnx_graph_equals_scikit_learn(model):
     assert not s.outside(rows).any()
 
 
+def test_the_graphs_per_row_guard_flags_the_rows_numpy_flags(model):
+    spec, pipe, rows, F, prior, path = model
+    s = RowSurrogate.load(path)
+    assert s.per_row
+    rng = np.random.default_rng(3)
+    mixed = rows[:400].copy()
+    far = rng.random(400) < 0.3
+    mixed[far, 12] *= 10 ** rng.uniform(1.5, 3, far.sum())  # ranges beyond any trained on
+    trace, excess = s.run_rows(mixed)
+    assert excess.shape == (400,) and np.all(excess >= 0)
+    assert np.array_equal(excess > 0, s.outside(mixed))
+    assert (excess > 0).sum() >= far.sum() > 50
+    ref, total = s.run(mixed)
+    assert np.array_equal(trace, ref) and total == pytest.approx(excess.sum(), rel=1e-12)
+
+
 def _candidates(rows, variant):
     out = []
     for k, r in enumerate(rows):

@@ -246,7 +246,9 @@ def train_model(
         'input_dtype': 'float64',
         'row_width': row_algebra(spec).width,
         'outputs': list(ROW_OUTPUTS),
-        'guard': 'excess = sum over rows, features of max(0, |f - centre| / half-width - 1)',
+        'guard': (
+            'excess (N, 1): per row, the sum over features of max(0, |f - centre| / half-width - 1)'
+        ),
     }
     card['normalization'] = 'StandardScaler of the training split, folded into the first layer'
     card['training']['data_wall_time_s'] = round(t_data, 1)

@@ -5,19 +5,23 @@ the ``train`` extra). The graph takes raw belief rows (:mod:`dmv_sched.learning.
 and gives, in one onnxruntime call:
 
 - ``trace`` (N, 1) float64: the predicted trace(P_i+) [m^2 + rad^2] of each row;
-- ``excess`` (1, 1) float64: sum over rows and features of how far (in half-widths of the
-  training range) a feature lies outside the card's ``feature_ranges``; 0 when every row is
-  inside, > 0 when one is outside, NaN or inf when a feature is undefined (a log of a
-  non-positive number): the guard's trigger.
+- ``excess`` (N, 1) float64: per row, the sum over features of how far (in half-widths of
+  the training range) a feature lies outside the card's ``feature_ranges``; 0 when the row is
+  inside, > 0 when it is outside, NaN or inf when a feature is undefined (a log of a
+  non-positive number): the guard's trigger, and which rows the fallback takes.
 
 Nodes (onnxruntime costs ~0.4-0.7 us per node on this machine whatever the tensor size, so
-the algebra is folded into as few nodes as the math allows; 23 with three hidden layers):
+the algebra is folded into as few nodes as the math allows; 20 with three hidden layers):
 the harmonics ``Cos(rows Wk + c)``, the linear forms ``rows S``, their product, the positive
 quantities and cross terms, one ``Log``, the correlations, then one ``Concat`` of all logs
-and correlations, from which the guard (``ReduceSum(Relu(base Wg + bg))``, both sides of
-every range in one Gemm) and the MLP read (the selection and order of the spec's features and
-the ``StandardScaler`` are folded into the first layer's weights); the decoder adds
-log trace(P_i) (and the output bias) through the output Gemm's C input and takes ``Exp``.
+and correlations (the base). One Gemm and one Relu on the base give both the guard's gates
+(both sides of every range) and the first hidden layer (the selection and order of the
+spec's features and the ``StandardScaler`` folded into its weights); a MatMul sums each row's
+gates (``excess``), the next layer reads the gates with zero weights. The decoder's prior,
+log trace(P_i), rides through the hidden layers as relu(v) and relu(-v) (two extra units per
+layer; relu(v) - relu(-v) = v exactly), so the output Gemm adds it and ``Exp`` decodes.
+(The earlier layout, 23 nodes with a summed (1, 1) ``excess``, still loads;
+``bench/regraph_models.py`` converted the shipped models with the same weights.)
 Everything runs in float64, so the graph agrees with scikit-learn to rounding. It must not
 decide what to train: :mod:`dmv_sched.learning.training.protocol` calls it.
 """
@@ -79,9 +83,6 @@ def export_row_graph(
         transform: the target transform: ``log_ratio`` (output = log(trace+ / trace-)) or
             ``log`` (output = log trace+).
     """
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
     if transform not in ('log_ratio', 'log'):
         raise LearningError(f'the row graph decodes log_ratio or log targets; got {transform!r}')
     lo = np.asarray(ranges['min'], dtype=np.float64)
@@ -98,27 +99,57 @@ def export_row_graph(
     layers = _mlp_weights(pipe)
     W1, b1 = layers[0]
     layers[0] = (B @ W1, b1)
-    (Wo, bo) = layers[-1]
     K = alg.width
     Wk = np.zeros((K, alg.k.size))
     Wk[2] = alg.k  # theta = phi_i + z_bearing
     Wk[13] = alg.k
-    e_prior = np.zeros((alg.G_pos.shape[1], 1))
-    if transform == 'log_ratio':
-        e_prior[alg.trace_index, 0] = 1.0
-    consts = {
-        'Wk': Wk,
-        'ck': alg.c,
-        'S': alg.S,
-        'Gp': alg.G_pos,
-        'Gx': alg.G_cross,
-        'H': alg.H,
-        'Wg': Wg,
-        'bg': bg,
-        'e_prior': e_prior,
-        'b_out': bo.reshape(1),
-        'W_out': Wo,
-    }
+    prior = alg.trace_index if transform == 'log_ratio' else None
+    front = {'Wk': Wk, 'ck': alg.c, 'S': alg.S, 'Gp': alg.G_pos, 'Gx': alg.G_cross, 'H': alg.H}
+    return graph_from_parts(front, Wg, bg, layers, prior, K, name)
+
+
+def graph_from_parts(front, Wg, bg, layers, prior, K, name) -> bytes:
+    """The graph of the module docstring from its parts (``layers`` read the base features).
+
+    ``prior``: index of log trace(P_i) in the base (a ``log_ratio`` target adds it to the
+    output), None for a ``log`` target.
+    """
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    n_gate = Wg.shape[1]
+    # the guard's gates and the first hidden layer in one Gemm and one Relu: [over, h0]
+    (W0, b0), hidden, (Wo, bo) = layers[0], layers[1:-1], layers[-1]
+    W0 = np.concatenate([Wg, W0], axis=1)
+    b0 = np.concatenate([bg, b0])
+    if prior is not None:
+        # log trace(P_i) rides through the hidden layers as relu(v) and relu(-v)
+        # (relu(v) - relu(-v) = v exactly), so the output Gemm adds it with its weights
+        e = np.zeros((W0.shape[0], 2))
+        e[prior] = (1.0, -1.0)
+        W0 = np.concatenate([W0, e], axis=1)
+        b0 = np.concatenate([b0, np.zeros(2)])
+    consts = dict(front)
+    consts['W0'], consts['b0'] = W0, b0
+    consts['g_sum'] = np.r_[np.ones(n_gate), np.zeros(W0.shape[1] - n_gate)].reshape(-1, 1)
+    width_prev = W0.shape[1]
+    for k, (W, b) in enumerate(hidden, 1):
+        # the previous layer's guard columns are read with zero weights
+        Wp = np.zeros((width_prev, W.shape[1] + (2 if prior is not None else 0)))
+        start = n_gate if k == 1 else 0
+        Wp[start : start + W.shape[0], : W.shape[1]] = W
+        bp = np.r_[b, np.zeros(2)] if prior is not None else b
+        if prior is not None:
+            Wp[-2:, -2:] = np.eye(2)
+        consts[f'W{k}'], consts[f'b{k}'] = Wp, bp
+        width_prev = Wp.shape[1]
+    n_last = Wo.shape[0]
+    Wout = np.zeros((width_prev, 1))
+    start = n_gate if not hidden else 0
+    Wout[start : start + n_last] = Wo
+    if prior is not None:
+        Wout[-2:, 0] = (1.0, -1.0)
+    consts['W_out'], consts['b_out'] = Wout, np.asarray(bo, dtype=np.float64).reshape(1)
     nodes = [
         helper.make_node('Gemm', [ROWS_INPUT, 'Wk', 'ck'], ['angles']),
         helper.make_node('Cos', ['angles'], ['harm']),
@@ -131,20 +162,18 @@ def export_row_graph(
         helper.make_node('Exp', ['loginvsd'], ['invsd']),
         helper.make_node('Mul', ['qcross', 'invsd'], ['rho']),
         helper.make_node('Concat', ['logq', 'rho'], ['base'], axis=1),
-        helper.make_node('Gemm', ['base', 'Wg', 'bg'], ['gate']),
-        helper.make_node('Relu', ['gate'], ['over']),
-        helper.make_node('ReduceSum', ['over'], ['excess'], keepdims=1),
+        helper.make_node('Gemm', ['base', 'W0', 'b0'], ['z0']),
+        helper.make_node('Relu', ['z0'], ['h0']),
+        # per row: the sum of the guard's columns of h0
+        helper.make_node('MatMul', ['h0', 'g_sum'], ['excess']),
     ]
-    prev = 'base'
-    for k, (W, b) in enumerate(layers[:-1]):
-        consts[f'W{k}'], consts[f'b{k}'] = W, b
+    prev = 'h0'
+    for k in range(1, len(hidden) + 1):
         nodes.append(helper.make_node('Gemm', [prev, f'W{k}', f'b{k}'], [f'z{k}']))
         nodes.append(helper.make_node('Relu', [f'z{k}'], [f'h{k}']))
         prev = f'h{k}'
     nodes += [
-        # log trace(P_i) + output bias, then the output layer on top of it (Gemm's C)
-        helper.make_node('Gemm', ['logq', 'e_prior', 'b_out'], ['offset']),
-        helper.make_node('Gemm', [prev, 'W_out', 'offset'], ['logtrace']),
+        helper.make_node('Gemm', [prev, 'W_out', 'b_out'], ['logtrace']),
         helper.make_node('Exp', ['logtrace'], ['trace']),
     ]
     inits = [numpy_helper.from_array(np.asarray(v, dtype=np.float64), k) for k, v in consts.items()]
@@ -155,7 +184,7 @@ def export_row_graph(
         [helper.make_tensor_value_info(ROWS_INPUT, dbl, ['N', K])],
         [
             helper.make_tensor_value_info('trace', dbl, ['N', 1]),
-            helper.make_tensor_value_info('excess', dbl, [1, 1]),
+            helper.make_tensor_value_info('excess', dbl, ['N', 1]),
         ],
         initializer=inits,
     )
@@ -168,3 +197,4 @@ def export_row_graph(
     model.ir_version = 8
     onnx.checker.check_model(model)
     return model.SerializeToString()
+
