@@ -84,8 +84,10 @@ def main(argv=None) -> int:
             t_new, ex = new.run_rows(rows)
         same = np.array_equal(old.outside(rows), ex > 0)
         diff = float(np.max(np.abs(t_new / t_old - 1.0)))
-        print(f'{stem}: max rel. trace difference {diff:.1e}, outside rows equal: {same} '
-              f'({int((ex > 0).sum())} of {len(rows)})')
+        print(
+            f'{stem}: max rel. trace difference {diff:.1e}, outside rows equal: {same} '
+            f'({int((ex > 0).sum())} of {len(rows)})'
+        )
         if not (same and diff < 1e-12):
             print(f'ERROR: {stem}: the converted graph differs; not written')
             return 1

@@ -253,11 +253,10 @@ class RowRanker:
     def __call__(
         self, own: Belief, candidates: Sequence[Candidate]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(predicted traces (m,), excess (m,) per row or (1,) summed): views, valid until
-        the next call.
+        """(predicted traces (m,), excess (m,) per row or (1,) summed), views.
 
-        An excess other than 0 (a candidate outside the training ranges, or NaN: an
-        undefined feature) is for the caller to handle.
+        The views are valid until the next call. An excess other than 0 (a candidate
+        outside the training ranges, or NaN: an undefined feature) is for the caller.
         """
         m = len(candidates)
         if m > self.max_rows:

@@ -6,6 +6,7 @@ Top-level imports stay light (argparse only); the work is imported inside :func:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -20,6 +21,13 @@ DEFAULT_TARGET = 'log_ratio'
 FAMILY_FEATURES = 'los_n12'
 FAMILY_HIDDEN = (32, 32, 32)
 FAMILY_EPOCHS = 40
+#: the lean from-scratch pipeline (bench/RESULTS_learning.md, "Training from scratch: time"):
+#: instances per family, seconds of each run, rows kept, batch, early-stopping patience
+FAMILY_SEEDS = 4
+FAMILY_RUN_S = 120.0
+FAMILY_MAX_ROWS = 80000
+FAMILY_BATCH = 512
+FAMILY_PATIENCE = 4
 
 
 def _hidden(text: str) -> tuple[int, ...]:
@@ -52,8 +60,10 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
     p.add_argument(
         '--features',
         default=None,
-        help='feature set: los12 (default), los_pc14 (position_cov metadata); with the other '
-        'sources also paper16, paper16+z',
+        help='feature set: los_n12 (default with --source families), los_npc14, los12, '
+        'los_pc14 (the pc ones read position_cov metadata); with the other sources also '
+        'paper16, paper16+z. With --source families a comma-separated list trains one model '
+        'per set on the same data (give as many --name stems)',
     )
     p.add_argument(
         '--target',
@@ -65,7 +75,28 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
         '--epochs', type=int, default=None, help=f'default {FAMILY_EPOCHS} (families), 200'
     )
     p.add_argument('--lr', type=float, default=0.01, help='Adam learning rate')
-    p.add_argument('--batch-size', type=int, default=256)
+    p.add_argument(
+        '--batch-size', type=int, default=None, help=f'default {FAMILY_BATCH} (families), 256'
+    )
+    p.add_argument(
+        '--patience',
+        type=int,
+        default=None,
+        help=f'with --source families: early stopping after this many epochs without a new '
+        f'best dev loss (default {FAMILY_PATIENCE}; 0: every epoch)',
+    )
+    p.add_argument(
+        '--run-seconds',
+        type=float,
+        default=FAMILY_RUN_S,
+        help='with --source families: seconds of each data run (0: the whole instance)',
+    )
+    p.add_argument(
+        '--max-rows',
+        type=int,
+        default=FAMILY_MAX_ROWS,
+        help='with --source families: rows kept (whole ranking groups; 0: all)',
+    )
     p.add_argument(
         '--hidden',
         type=_hidden,
@@ -97,7 +128,10 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
         'family of role train; see dmv_sched/learning/training/scenarios.py)',
     )
     p.add_argument(
-        '--family-seeds', type=int, default=6, help='instances per training family (seeds 0..)'
+        '--family-seeds',
+        type=int,
+        default=FAMILY_SEEDS,
+        help='instances per training family (seeds 0..)',
     )
     p.add_argument(
         '--policies',
@@ -115,7 +149,9 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
     p.add_argument('--trace-min', type=float, default=1e-4, help='belief trace range, low')
     p.add_argument('--trace-max', type=float, default=1e3, help='belief trace range, high')
     p.add_argument('--out', default='surrogate_model', help='directory of the .onnx and .json')
-    p.add_argument('--name', default='surrogate_trace', help='file stem of the model')
+    p.add_argument(
+        '--name', default='surrogate_trace', help='file stem of the model (a list with --features)'
+    )
     p.add_argument('--plots', default=None, help='directory of the PNGs (default: --out)')
     p.add_argument('--no-plots', action='store_true', help='write no PNG')
     p.add_argument(
@@ -225,34 +261,46 @@ def _run_families(args: argparse.Namespace, log) -> int:
     from dmv_sched.learning.training.protocol import ProtocolConfig, train_model
 
     started = time.perf_counter()
-    config = ProtocolConfig(
-        features=args.features or FAMILY_FEATURES,
+    feature_sets = (args.features or FAMILY_FEATURES).split(',')
+    names = args.name.split(',')
+    if len(names) != len(feature_sets):
+        raise LearningError(
+            f'--features {args.features!r} names {len(feature_sets)} sets but --name '
+            f'{args.name!r} {len(names)} stems; give one stem per feature set'
+        )
+    base = ProtocolConfig(
+        features=feature_sets[0],
         train_families=tuple(args.families.split(',')) if args.families else None,
         seeds=args.family_seeds,
         schedulers=tuple(p for p in args.policies.split(',') if p),
         hidden=args.hidden or FAMILY_HIDDEN,
         learning_rate=args.lr,
-        batch_size=args.batch_size,
+        batch_size=args.batch_size or FAMILY_BATCH,
         epochs=FAMILY_EPOCHS if args.epochs is None else args.epochs,
+        patience=(FAMILY_PATIENCE if args.patience is None else args.patience) or None,
         seed=args.seed,
         jobs=args.jobs,
+        duration_s=args.run_seconds or None,
+        max_rows=args.max_rows or None,
     )
     from dmv_sched.learning.features import get_feature_spec, row_algebra
 
-    if row_algebra(get_feature_spec(config.features)) is None:
-        raise LearningError(
-            f'--features {config.features!r} cannot be computed in a row graph; with --source '
-            'families use los12, los_n12 (trace metadata), los_pc14 or los_npc14 (position_cov)'
-        )
+    for fs in feature_sets:
+        if row_algebra(get_feature_spec(fs)) is None:
+            raise LearningError(
+                f'--features {fs!r} cannot be computed in a row graph; with --source '
+                'families use los12, los_n12 (trace metadata), los_pc14 or los_npc14 '
+                '(position_cov)'
+            )
     if args.dataset != 'embedded':
         raise LearningError(
             f'--dataset {args.dataset!r} applies to --source synthetic, real or engine; the '
             'families draw from the embedded Dataset 6 and synthetic worlds'
         )
-    config.family_names()  # unknown names and non-train families fail here, before any work
-    if config.seeds < 1 or config.jobs < 1 or not config.schedulers:
+    base.family_names()  # unknown names and non-train families fail here, before any work
+    if base.seeds < 1 or base.jobs < 1 or not base.schedulers:
         raise LearningError(
-            f'--family-seeds {config.seeds}, --jobs {config.jobs} and --policies '
+            f'--family-seeds {base.seeds}, --jobs {base.jobs} and --policies '
             f'{args.policies!r} must be >= 1 and non-empty'
         )
     bars: dict[str, object] = {}
@@ -262,32 +310,50 @@ def _run_families(args: argparse.Namespace, log) -> int:
             return
         if stage not in bars:
             unit = 'runs' if stage == 'data' else 'epochs'
-            desc = 'data (engine runs)' if stage == 'data' else 'training'
+            desc = 'data (engine runs)' if stage == 'data' else f'training {stage[7:]}'
             bars[stage] = tqdm(total=total, desc=desc, unit=unit, leave=True)
         bar = bars[stage]
         bar.update(done - bar.n)
         if done >= total:
             bar.close()
 
-    result = train_model(config, log=log, progress=progress)
-    total = time.perf_counter() - started
-    result.card['training']['command_wall_time_s'] = round(total, 1)
-    result.card['training']['cli_args'] = {
-        k: list(v) if isinstance(v, tuple) else v
-        for k, v in vars(args).items()
-        if isinstance(v, (str, int, float, bool, tuple, type(None))) and k != 'func'
-    }
-    path = result.write(Path(args.out), args.name)
-    dev = result.card['metrics']['dev']
-    print(f'model: {path} (+ {path.with_suffix(".json").name})')
-    print(
-        f'dev: R^2 log {dev["r2_log"]:.4f}, R^2 {dev["r2"]:.4f}, MAPE {dev["mape_pct"]:.2f} %; '
-        f'ONNX vs scikit-learn {result.card["metrics"]["onnx_vs_sklearn_dev"]["max_rel_trace"]:.1e}'
-    )
-    print(
-        f'data {result.timings["data_s"]:.1f} s, training {result.timings["fit_s"]:.1f} s; '
-        f'whole command {total:.1f} s'
-    )
+    def stop(stage: str) -> None:  # early stopping ends a bar before its total
+        if stage in bars:
+            bars[stage].close()
+
+    from dmv_sched.learning.training.protocol import protocol_samples
+
+    samples, t_data = protocol_samples(base, progress, log)
+    for fs, stem in zip(feature_sets, names, strict=True):
+        config = dataclasses.replace(base, features=fs)
+        stage = f'epochs {fs}'
+        result = train_model(
+            config,
+            log=log,
+            progress=lambda st, d, n, _s=stage: progress(_s if st == 'epochs' else st, d, n),
+            samples=samples,
+        )
+        stop(stage)
+        result.card['training']['data_wall_time_s'] = round(t_data, 1)
+        total = time.perf_counter() - started
+        result.card['training']['command_wall_time_s'] = round(total, 1)
+        result.card['training']['cli_args'] = {
+            k: list(v) if isinstance(v, tuple) else v
+            for k, v in vars(args).items()
+            if isinstance(v, (str, int, float, bool, tuple, type(None))) and k != 'func'
+        }
+        path = result.write(Path(args.out), stem)
+        dev = result.card['metrics']['dev']
+        print(f'model: {path} (+ {path.with_suffix(".json").name})')
+        print(
+            f'dev: R^2 log {dev["r2_log"]:.4f}, R^2 {dev["r2"]:.4f}, MAPE '
+            f'{dev["mape_pct"]:.2f} %; ONNX vs scikit-learn '
+            f'{result.card["metrics"]["onnx_vs_sklearn_dev"]["max_rel_trace"]:.1e}; '
+            f'{result.card["training"]["epochs_run"]} epochs (best '
+            f'{result.card["training"]["best_epoch"]})'
+        )
+        print(f'training {result.timings["fit_s"]:.1f} s')
+    print(f'data {t_data:.1f} s; whole command {time.perf_counter() - started:.1f} s')
     return 0
 
 

@@ -46,9 +46,14 @@ class ProtocolConfig:
         schedulers: policies of the runs that make the data (run k: ``schedulers[k % n]``).
         stages: rankings of the greedy loop recorded per decision.
         hidden, learning_rate, batch_size, epochs, alpha: the MLP.
+        patience: early stopping on the dev split (epochs without a new best; None: off).
         target: 'log_ratio' (log(trace+ / trace-)).
-        seed: weight initialization and shuffling.
+        seed: weight initialization, shuffling and the row subsample.
         jobs: processes of the data generation.
+        duration_s: each data run covers its instance's first ``duration_s`` seconds (None:
+            all of it).
+        max_rows: at most this many rows are kept (whole ranking groups, a seeded draw; None:
+            all).
     """
 
     features: str = 'los12'
@@ -61,9 +66,12 @@ class ProtocolConfig:
     batch_size: int = 256
     epochs: int = 100
     alpha: float = 0.0
+    patience: int | None = None
     target: str = 'log_ratio'
     seed: int = 0
     jobs: int = 2
+    duration_s: float | None = None
+    max_rows: int | None = None
 
     def family_names(self) -> list[str]:
         """The training families."""
@@ -138,21 +146,10 @@ def train_model(
 
     spec = get_feature_spec(config.features)
     names = config.family_names()
-    t0 = time.perf_counter()
+    t_data = 0.0
     if samples is None:
-        log(
-            f'data: engine decisions of {len(names)} families x {config.seeds} seeds '
-            f'({", ".join(names)}), policies {", ".join(config.schedulers)}'
-        )
-        samples = family_samples(
-            names,
-            range(TRAIN_SEED0, TRAIN_SEED0 + config.seeds),
-            schedulers=config.schedulers,
-            stages=config.stages,
-            jobs=config.jobs,
-            progress=None if progress is None else (lambda d, n: progress('data', d, n)),
-        )
-    t_data = time.perf_counter() - t0
+        samples, t_data = protocol_samples(config, progress, log)
+    n_made = int(samples.meta.get('rows_made', len(samples)))
     X = sample_features(samples, spec)
     y = samples.y
     t = np.log(y / samples.trace_i)
@@ -172,6 +169,7 @@ def train_model(
         alpha=config.alpha,
         target=config.target,
         seed=config.seed,
+        patience=config.patience,
     )
     log(
         f'training {spec.name} ({spec.n_features} features) on {len(train)} samples '
@@ -216,6 +214,9 @@ def train_model(
         'seeds': [TRAIN_SEED0, TRAIN_SEED0 + config.seeds - 1],
         'policies': list(config.schedulers),
         'stages': config.stages,
+        'duration_s': config.duration_s,
+        'rows_made': int(n_made),
+        'max_rows': config.max_rows,
         'n_samples': int(len(t)),
         'split': {'train': int(len(train)), 'dev': int(len(dev))},
         'samples_per_family': (
@@ -253,6 +254,50 @@ def train_model(
     card['normalization'] = 'StandardScaler of the training split, folded into the first layer'
     card['training']['data_wall_time_s'] = round(t_data, 1)
     return Trained(pipe, blob, card, {'data_s': t_data, 'fit_s': history.wall_time_s})
+
+
+def protocol_samples(config: ProtocolConfig, progress=None, log=print):
+    """(training SampleSet of ``config``, wall time [s]): the runs, then the row subsample.
+
+    ``meta['rows_made']`` keeps the number of rows the runs made.
+    """
+    names = config.family_names()
+    log(
+        f'data: engine decisions of {len(names)} families x {config.seeds} seeds '
+        f'({", ".join(names)}), policies {", ".join(config.schedulers)}'
+        + ('' if config.duration_s is None else f', first {config.duration_s:g} s of each')
+    )
+    t0 = time.perf_counter()
+    samples = family_samples(
+        names,
+        range(TRAIN_SEED0, TRAIN_SEED0 + config.seeds),
+        schedulers=config.schedulers,
+        stages=config.stages,
+        jobs=config.jobs,
+        progress=None if progress is None else (lambda d, n: progress('data', d, n)),
+        duration_s=config.duration_s,
+    )
+    n_made = len(samples)
+    samples = subsample_groups(samples, config.max_rows, config.seed)
+    samples.meta['rows_made'] = n_made
+    if len(samples) < n_made:
+        log(f'  kept {len(samples)} of {n_made} rows (whole ranking groups, seed {config.seed})')
+    return samples, time.perf_counter() - t0
+
+
+def subsample_groups(samples, max_rows: int | None, seed: int):
+    """At most ``max_rows`` rows of ``samples``: whole ranking groups, a seeded draw."""
+    if max_rows is None or len(samples) <= max_rows:
+        return samples
+    groups, first, counts = np.unique(samples.group, return_index=True, return_counts=True)
+    order = np.random.default_rng([int(seed), 7]).permutation(len(groups))
+    keep_n = int(np.searchsorted(np.cumsum(counts[order]), max_rows, side='right'))
+    keep = np.isin(samples.group, groups[order[:keep_n]])
+    out = samples.subset(keep)
+    out.meta = dict(samples.meta)
+    if 'family' in out.meta:
+        out.meta['family'] = np.asarray(samples.meta['family'])[keep]
+    return out
 
 
 def _ds6_train_range(names: list[str]) -> list[int] | None:

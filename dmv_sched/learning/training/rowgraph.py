@@ -197,4 +197,3 @@ def graph_from_parts(front, Wg, bg, layers, prior, K, name) -> bytes:
     model.ir_version = 8
     onnx.checker.check_model(model)
     return model.SerializeToString()
-

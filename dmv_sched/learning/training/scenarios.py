@@ -305,6 +305,32 @@ _add(
     ),
 )
 
+# the envelope: every setting a deployment changes, drawn over the range any other family
+# spans (team sizes 3-10, speeds to 0.4 m/s, odometry noise x0.5-4, measurement noise
+# x0.5-3, sensing 2.5 m-unlimited, any view, 0.3-3 Hz), so that a plausible robot of a held-out
+# family is inside the training ranges one setting at a time (their combinations stay new).
+# Registered last: an instance's seed stream is keyed by the registry index, so the earlier
+# families keep their instances
+_add(
+    'world-wide',
+    'train',
+    'worlds of 3-10 robots, speeds to 0.4 m/s, odometry noise x0.5-4, measurement x0.5-3, '
+    'sensing 2.5 m-unlimited, any view, 0.3-3 Hz',
+    _world_family(
+        'world-wide',
+        robots=(3, 4, 5, 6, 7, 8, 9, 10),
+        speed=(0.05, 0.4),
+        noise_scale=(0.5, 4.0),
+        meas_scale=(0.5, 3.0),
+        ranges=(2.5, 3.0, 4.0, 6.0, 8.0, math.inf),
+        fovs=(UTIAS_FOV_RAD, math.pi, _FULL),
+        rate_hz=(0.3, 3.0),
+        aided=(1, 3),
+        density=(0.6, 1.8),
+        duration_s=150.0,
+    ),
+)
+
 
 def families(role: str | None = None) -> list[Family]:
     """The families of ``role`` (all when None), in registry order."""
@@ -332,8 +358,19 @@ def engine_config(instance: Instance, **kwargs):
     )
 
 
-def instance_samples(instance: Instance, *, scheduler: str, q: int, stages: int, seed: int):
-    """The ranking groups of one team run of ``instance`` (a SampleSet, ungrouped ids from 0)."""
+def instance_samples(
+    instance: Instance,
+    *,
+    scheduler: str,
+    q: int,
+    stages: int,
+    seed: int,
+    duration_s: float | None = None,
+):
+    """The ranking groups of one team run of ``instance`` (a SampleSet, ungrouped ids from 0).
+
+    ``duration_s``: run only the instance's first ``duration_s`` seconds (None: all of it).
+    """
     from dmv_sched.learning.training.datagen import _engine_part
     from dmv_sched.sim import engine as eng
 
@@ -346,16 +383,19 @@ def instance_samples(instance: Instance, *, scheduler: str, q: int, stages: int,
             rows.append((rid, report.stamp_ns, report.pre_update, cands, bel))
 
     cfg = engine_config(instance, scheduler=scheduler, q=q, seed=seed, oracle=False)
-    eng.run_team(instance.dataset, cfg, on_decision=capture)
+    data = instance.dataset if duration_s is None else instance.dataset.slice(0.0, duration_s)
+    eng.run_team(data, cfg, on_decision=capture)
     if not rows:
         return None
     return _engine_part(rows, 0, stages)
 
 
 def _job(args):
-    name, seed, scheduler, q, stages = args
+    name, seed, scheduler, q, stages, duration_s = args
     inst = get_family(name).instance(seed)
-    part = instance_samples(inst, scheduler=scheduler, q=q, stages=stages, seed=seed)
+    part = instance_samples(
+        inst, scheduler=scheduler, q=q, stages=stages, seed=seed, duration_s=duration_s
+    )
     return name, seed, part
 
 
@@ -368,8 +408,11 @@ def family_samples(
     stages: int = 2,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    duration_s: float | None = None,
 ):
     """Engine decisions of every (family, seed), concatenated into one SampleSet.
+
+    ``duration_s``: each run covers only its instance's first ``duration_s`` seconds.
 
     Run k of (family, seed) uses ``schedulers[seed % len(schedulers)]`` (the states of a
     random policy and of a metadata-driven one), budget ``q`` and ``stages`` rankings of the
@@ -380,7 +423,9 @@ def family_samples(
     from dmv_sched.learning.training.datagen import SampleSet
 
     jobs_list = [
-        (n, int(s), schedulers[int(s) % len(schedulers)], q, stages) for n in names for s in seeds
+        (n, int(s), schedulers[int(s) % len(schedulers)], q, stages, duration_s)
+        for n in names
+        for s in seeds
     ]
     for n in names:
         get_family(n)
@@ -422,6 +467,7 @@ def family_samples(
         'schedulers': list(schedulers),
         'q': q,
         'stages': stages,
+        'duration_s': duration_s,
         'source': 'engine',
         'label': 'trace(P_i+) of dmv_sched.core.dmv.dmv_merit_batch at engine decisions',
     }

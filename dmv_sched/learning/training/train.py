@@ -54,10 +54,12 @@ class TrainConfig:
         hidden: units of each hidden layer.
         learning_rate: Adam's initial (and constant) learning rate.
         batch_size: mini-batch size.
-        epochs: passes over the training set, all run (no early stopping).
+        epochs: passes over the training set (at most, with ``patience``).
         alpha: L2 penalty; 0, the paper's loss being the plain MSE.
         target: regression target, one of ``identity``, ``log``, ``log_ratio``.
         seed: seed of the weight initialization and the mini-batch shuffling.
+        patience: early stopping: stop after this many epochs without a new best dev loss
+            and keep the best epoch's weights (needs a dev split); None: run every epoch.
 
     """
 
@@ -68,6 +70,7 @@ class TrainConfig:
     alpha: float = 0.0
     target: str = 'log_ratio'
     seed: int = 0
+    patience: int | None = None
 
     def __post_init__(self) -> None:
         """Validate."""
@@ -92,7 +95,7 @@ class TrainConfig:
             output='linear',
             solver='adam',
             loss='mse',
-            early_stopping=False,
+            early_stopping=self.patience is not None,
             shuffle=True,
             scaler='StandardScaler',
         )
@@ -214,6 +217,7 @@ class History:
     train_mse: list[float] = field(default_factory=list)
     dev_mse: list[float] = field(default_factory=list)
     wall_time_s: float = 0.0
+    best_epoch: int | None = None
 
 
 def fit_pipeline(
@@ -244,6 +248,8 @@ def fit_pipeline(
     Xs = scaler.fit_transform(X)
     Xd = scaler.transform(np.asarray(X_dev, dtype=np.float64)) if X_dev is not None else None
     history = History()
+    patience = config.patience if Xd is not None else None
+    best: tuple[float, int, list, list] | None = None
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', category=UserWarning)
         for epoch in range(config.epochs):
@@ -254,6 +260,15 @@ def fit_pipeline(
             history.wall_time_s = time.perf_counter() - start
             if progress is not None:
                 progress(epoch + 1, history)
+            if patience is not None:
+                if best is None or history.dev_mse[-1] < best[0]:
+                    coefs = [w.copy() for w in mlp.coefs_]
+                    best = (history.dev_mse[-1], epoch, coefs, [b.copy() for b in mlp.intercepts_])
+                elif epoch - best[1] >= patience:
+                    break
+    if best is not None:  # the best epoch's weights (early stopping)
+        mlp.coefs_, mlp.intercepts_ = best[2], best[3]
+        history.best_epoch = best[1] + 1
     history.wall_time_s = time.perf_counter() - start
     return pipe, history
 
@@ -337,6 +352,9 @@ def model_card(
             'wall_time_s': round(history.wall_time_s, 2),
             'final_train_mse': history.train_mse[-1] if history.train_mse else None,
             'final_dev_mse': history.dev_mse[-1] if history.dev_mse else None,
+            'epochs_run': len(history.train_mse),
+            'best_epoch': history.best_epoch,
+            'best_dev_mse': min(history.dev_mse) if history.dev_mse else None,
             'n_jobs': 1,
         },
         'versions': {

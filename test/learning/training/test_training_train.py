@@ -182,11 +182,24 @@ def test_cli_train_families_writes_a_row_graph_with_ranges(tmp_path, capsys):
 
     out = tmp_path / 'f'
     argv = ['train', '--families', 'world-small', '--family-seeds', '1', '--policies', 'random']
-    argv += ['--epochs', '2', '--jobs', '1', '--out', str(out), '--name', 'tiny', '--quiet']
+    argv += ['--epochs', '6', '--patience', '1', '--run-seconds', '40', '--max-rows', '500']
+    argv += ['--features', 'los_n12,los_npc14', '--jobs', '1', '--out', str(out)]
+    argv += ['--name', 'tiny,tinypc', '--quiet']
     assert cli_main(argv) == 0
     text = capsys.readouterr().out
     assert 'dev: R^2 log' in text and 'whole command' in text
     card = json.loads((out / 'tiny.json').read_text())
+    # one data set for both models: the first 40 s of each run, whole groups up to 900 rows
+    pc_card = json.loads((out / 'tinypc.json').read_text())
+    assert pc_card['data']['n_samples'] == card['data']['n_samples'] <= 500
+    assert (
+        card['data']['rows_made'] > card['data']['n_samples'] and card['data']['duration_s'] == 40
+    )
+    assert pc_card['features']['metadata'] == 'position_cov'
+    # early stopping keeps the best epoch's weights
+    tr = card['training']
+    assert 1 <= tr['best_epoch'] <= tr['epochs_run'] <= 6
+    assert tr['best_dev_mse'] <= tr['final_dev_mse']
     assert card['card_version'] == 2 and card['onnx']['input_name'] == 'rows'
     assert list(card['data']['families']) == ['world-small']
     assert card['data']['families']['world-small']['role'] == 'train'
