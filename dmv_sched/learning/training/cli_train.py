@@ -187,6 +187,7 @@ def run(args: argparse.Namespace) -> int:
         return _run_families(args, log)
     args.features = args.features or DEFAULT_FEATURES
     args.epochs = 200 if args.epochs is None else args.epochs
+    args.batch_size = args.batch_size or 256
     args.hidden = args.hidden or (14, 14, 14, 14)
     if args.samples < 3:
         raise LearningError(f'--samples {args.samples} is too small; give at least 3')
