@@ -1,26 +1,36 @@
 """Mutation testing of the core math and the metrics against the fast suite (issue 18).
 
-Run (long: ~1-2 h on 2 cores; not part of the suite, not a ``bench_*`` timing):
+Run (not part of the suite, not a ``bench_*`` timing):
 
-    nice -n 19 .venv/bin/python bench/mutate.py            # every target, prints the table
+    nice -n 19 .venv/bin/python bench/mutate.py --jobs 2   # every target, prints the table
     nice -n 19 .venv/bin/python bench/mutate.py --only dmv  # modules whose path contains 'dmv'
     .venv/bin/python bench/mutate.py --list                  # the mutants, without running
     # a loaded machine: no call-trace run, the semantic mutants and 90 sampled ones
-    nice -n 19 .venv/bin/python bench/mutate.py --static --jobs 3 --sample 90 \
-        --tests test/core test/sim/test_sim_metrics.py
+    nice -n 19 .venv/bin/python bench/mutate.py --static --jobs 3 --sample 90
+    # the learned scheduler's hand-written mutants too
+    nice -n 19 .venv/bin/python bench/mutate.py --with-learning --semantic-only --jobs 2
 
-What it does. Each target module (``dmv_sched/core/*.py`` and the metrics module) is
+What it does. Each target module (``dmv_sched/core/*.py`` and the metrics module; with
+``--with-learning`` also the learned scheduler's run time in dmv_sched/learning) is
 parsed; every eligible site gives a mutant of one of the operators below, and the
-hand-written semantic mutants of :data:`SEMANTIC` are added. For each mutant a forked
-child imports the mutated module in place of the file (an import hook serves the
-mutated code; the working tree is never written) and runs the fast-suite tests that
-executed the mutated function (a call-trace of the unmutated suite, taken once),
-fastest first, stopping at the first failure. A failing run kills the mutant; a
-passing one is a survivor. With ``--static`` no call trace is taken: each mutant runs
-its mirror test file, then test/core/test_core_references.py, then the other files given,
-to the first failure (a run cut by ``--timeout`` is counted apart, without a verdict).
-``--sample N`` runs every semantic mutant and a seeded uniform sample of N generated
-ones. Survivors listed in ``bench/mutants_equivalent.txt`` (key,
+hand-written semantic mutants of :data:`SEMANTIC` are added. The tests are issue 18's
+fast suite (test/core, test/evaluation, test/learning; not slow). A call trace of the
+unmutated suite, taken once, says which tests execute each line. By default the suite is
+collected once and each mutant runs in a forked child of that session: the mutated
+module is executed beside the loaded one and every function whose code differs gets the
+mutated code object in place (so ``from .dmv import dmv_update`` elsewhere runs it too),
+then the tests that executed the mutated lines run, fastest first, to the first failure
+(no pytest start-up, no collection, no imports per mutant). Mutants outside function
+bodies (constants, class bodies), in functions the collection itself ran, or that
+cannot be patched exactly, run in a fresh import instead (``--fresh`` for all: a forked
+child imports the mutated module in place of the file through an import hook; the
+working tree is never written), and so do every survivor and ``--verify`` N killed
+ones, whose two verdicts are printed side by side (the fresh one counts). A failing run
+kills the mutant; a passing one is a survivor. With ``--static`` no call trace is taken:
+each mutant runs its mirror test file, then test/core/test_core_references.py, then the
+other files given, to the first failure (a run cut by ``--timeout`` is counted apart,
+without a verdict). ``--sample N`` runs every semantic mutant and a seeded uniform
+sample of N generated ones. Survivors listed in ``bench/mutants_equivalent.txt`` (key,
 class, reason) are equivalent or harmless and leave the denominator; every other
 survivor is a gap in the tests.
 
@@ -52,25 +62,34 @@ import random
 import signal
 import sys
 import time
+import types
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 EQUIVALENT_FILE = REPO / 'bench' / 'mutants_equivalent.txt'
-DEFAULT_TESTS = ('test/core', 'test/evaluation', 'test/learning', 'test/sim')  # the fast set
+DEFAULT_TESTS = ('test/core', 'test/evaluation', 'test/learning')  # issue 18's fast suite
 MARKER = 'not slow and not ros and not netns'
 PRIORITY = ('dmv', 'omega', 'scheduling', 'motion', 'measurement', 'metrics', 'angles',
             'gating', 'sequential', 'belief', 'agent', '_checks')  # fmt: skip
 NEVER = {'_fmt'}  # functions that only format error messages
 
 
-def default_targets() -> list[Path]:
-    """dmv_sched/core/*.py (without __init__ and errors) and the metrics module."""
+LEARNING = ('features.py', 'rowfeatures.py', 'rowmodel.py', 'schedulers.py')
+
+
+def default_targets(with_learning: bool = False) -> list[Path]:
+    """dmv_sched/core/*.py (without __init__ and errors) and the metrics module.
+
+    ``with_learning``: also the learned scheduler's run time (features, row algebra, row
+    model and ranker, the scheduler factory) of dmv_sched/learning.
+    """
     core = sorted(p for p in (REPO / 'dmv_sched' / 'core').glob('*.py'))
     core = [p for p in core if p.name not in ('__init__.py', 'errors.py')]
     metrics = sorted((REPO / 'dmv_sched').glob('**/metrics.py'))
-    return core + metrics
+    learning = [REPO / 'dmv_sched' / 'learning' / n for n in LEARNING] if with_learning else []
+    return core + metrics + learning
 
 
 # --- hand-written semantic mutants -------------------------------------------------
@@ -417,6 +436,279 @@ SEMANTIC += [
         'valid = np.all(np.isfinite(e), axis=1)',
         'valid = np.isfinite(e[:, 0])',
         'samples with a NaN heading counted as valid',
+    ),
+]
+
+
+# A third set (issue 18's reviewers' kinds of slip, written where the first two were not:
+# swapped covariance blocks, units, frames, windows, the learned scheduler's features and
+# rows). The learning ones apply with --with-learning.
+SEMANTIC += [
+    (
+        'core/dmv.py',
+        's11, s12, s22 = Q[0][0], Q[0][1], Q[1][1]',
+        's11, s12, s22 = Q[1][1], Q[0][1], Q[0][0]',
+        "teammate's x and y variances swapped in A = H_j P_j H_j^T",
+    ),
+    ('core/dmv.py', 'Q = Pj.tolist()', 'Q = Pi.tolist()', "A built from P_i's block, not P_j's"),
+    (
+        'core/dmv.py',
+        'C = [[-c * row[0] - s * row[1], sq * row[0] - cq * row[1] - row[2]] for row in P]',
+        'C = [[-c * row[0] - s * row[1], sq * row[0] - cq * row[1] + row[2]] for row in P]',
+        'C = P_i H_i^T with d bearing / d yaw_i = +1',
+    ),
+    (
+        'core/dmv.py',
+        'dx = pj[0] - x[0]\n    dy = pj[1] - x[1]',
+        'dx = x[0] - pj[0]\n    dy = x[1] - pj[1]',
+        'relative position i - j instead of j - i',
+    ),
+    (
+        'core/dmv.py',
+        'w11, w12, w22 = a11 + u * r11, a12 + u * r12, a22 + u * r22',
+        'w11, w12, w22 = a11 + r11, a12 + r12, a22 + r22',
+        'Joseph term with A + R instead of A + u R',
+    ),
+    (
+        'core/dmv.py',
+        'IKH = _EYE3 - (u * Kt) @ H_i',
+        'IKH = _EYE3 - Kt @ H_i',
+        'batch merit: gain without the factor u',
+    ),
+    (
+        'core/dmv.py',
+        't11 = u * (b11 * iw + r11) + a11',
+        't11 = u * (b11 + r11) + a11',
+        "S(omega)'s range entry without B / omega",
+    ),
+    (
+        'core/measurement.py',
+        'H_j[..., 0, 1] = dy / r',
+        'H_j[..., 0, 1] = dx / r',
+        'range row of H with dx twice',
+    ),
+    (
+        'core/measurement.py',
+        'H_i[..., :, :2] = -H_j[..., :, :2]',
+        'H_i[..., :, :2] = H_j[..., :, :2]',
+        'H_i position block with the sign of H_j',
+    ),
+    (
+        'core/measurement.py',
+        'return np.diag([self.sigma_range**2, self.sigma_bearing**2])',
+        'return np.diag([self.sigma_range, self.sigma_bearing])',
+        'R from standard deviations, not variances',
+    ),
+    (
+        'core/motion.py',
+        'sv, sw = noise.sigmas(v, w)\n    G = np.array([[dt * c, 0.0], [dt * s, 0.0], [0.0, dt]])',
+        'sv, sw = noise.sigmas(v, w)\n    G = np.array([[dt * s, 0.0], [dt * c, 0.0], [0.0, dt]])',
+        'G with sin and cos swapped (propagation)',
+    ),
+    (
+        'core/motion.py',
+        'max(self.sigma_w, self.alpha_w * abs(w))',
+        'min(self.sigma_w, self.alpha_w * abs(w))',
+        'yaw-rate noise capped instead of floored',
+    ),
+    (
+        'core/scheduling.py',
+        'ang = own.x[2] + z[1]',
+        'ang = own.x[2] - z[1]',
+        'position_seen with the bearing of the wrong sign',
+    ),
+    (
+        'core/scheduling.py',
+        'X[:, 0] = own.x[0] + Z[:, 0] * np.cos(ang)\n'
+        '        X[:, 1] = own.x[1] + Z[:, 0] * np.sin(ang)',
+        'X[:, 0] = own.x[0] + Z[:, 0] * np.sin(ang)\n'
+        '        X[:, 1] = own.x[1] + Z[:, 0] * np.cos(ang)',
+        'local_exact places the teammate with x and y swapped',
+    ),
+    (
+        'core/scheduling.py',
+        'P = pc[:, (0, 1, 1, 2)].reshape(-1, 2, 2)',
+        'P = pc[:, (2, 1, 1, 0)].reshape(-1, 2, 2)',
+        'local_exact swaps Pxx and Pyy of the metadata',
+    ),
+    (
+        'core/scheduling.py',
+        'X = np.array([beliefs[c.target_id].x for c in candidates])\n'
+        '        P = np.array([beliefs[c.target_id].P for c in candidates])',
+        'X = np.array([beliefs[c.target_id].x for c in candidates])\n'
+        '        P = np.array([beliefs[c.target_id].P for c in candidates])[::-1]',
+        "sg pairs each candidate with another's covariance",
+    ),
+    (
+        'core/scheduling.py',
+        'x, P = res.x, res.P\n    return float(np.trace(P))',
+        'P = res.P\n    return float(np.trace(P))',
+        'sequential_trace keeps the prior mean (linearizes later updates at it)',
+    ),
+    (
+        'core/scheduling.py',
+        'rest = [k for k in range(len(candidates)) if k not in seq]\n'
+        '        return list(seq) + rest',
+        'rest = [k for k in range(len(candidates)) if k not in seq]\n'
+        '        return rest + list(seq)',
+        'optimal puts its sequence last',
+    ),
+    (
+        'core/agent.py',
+        'k = bisect.bisect_left(self._hist_t, t_ns) - 1',
+        'k = bisect.bisect_right(self._hist_t, t_ns) - 1',
+        'belief_at answers with the posterior at t (bel+ instead of bel-)',
+    ),
+    (
+        'core/agent.py',
+        'k = bisect.bisect_left(mds, t_ns, key=_stamp) - 1',
+        'k = bisect.bisect_right(mds, t_ns, key=_stamp) - 1',
+        'metadata stamped at t itself used at t (not strictly before)',
+    ),
+    (
+        'core/agent.py',
+        'horizon = t - self.config.history_ns',
+        'horizon = t - self.config.history_ns // 1000',
+        'history window in microseconds (1000x too short)',
+    ),
+    (
+        'core/agent.py',
+        'if late > cfg.late_tolerance_ns:',
+        'if late > 1000 * cfg.late_tolerance_ns:',
+        'late tolerance in the wrong unit (x1000)',
+    ),
+    (
+        'core/agent.py',
+        'self._remaining = scheduler.budget(cfg.q, len(cands))',
+        'self._remaining = scheduler.budget(cfg.q, len(cands)) + 1',
+        'one update more than the budget',
+    ),
+    (
+        'core/gating.py',
+        'return -2.0 * math.log1p(-self.probability)',
+        'return -2.0 * math.log(self.probability)',
+        'chi-square(2) quantile of 1 - p instead of p',
+    ),
+    (
+        'metrics.py',
+        "'rmse_heading_rad': float(np.sqrt(np.mean(yaw**2))),",
+        "'rmse_heading_rad': float(np.mean(np.abs(yaw))),",
+        'mean absolute heading error reported as RMSE',
+    ),
+    (
+        'metrics.py',
+        "'nees_mean': float(np.mean(nees)),",
+        "'nees_mean': float(np.median(nees)),",
+        'NEES median reported as the mean',
+    ),
+    (
+        'metrics.py',
+        "return {'t_s': (np.array(grids) - t0) * 1e-9,",
+        "return {'t_s': (np.array(grids) - t0) * 1e-6,",
+        'series time in ms, labelled s',
+    ),
+    (
+        'metrics.py',
+        "'trace': np.trace(track.P, axis1=1, axis2=2),",
+        "'trace': np.trace(track.P[:, :2, :2], axis1=1, axis2=2),",
+        'trace series without the heading variance',
+    ),
+    (
+        'metrics.py',
+        'NEES_BAND = (float(chi2.ppf(0.025, 3)), float(chi2.ppf(0.975, 3)))',
+        'NEES_BAND = (float(chi2.ppf(0.025, 2)), float(chi2.ppf(0.975, 2)))',
+        'NEES band of 2 degrees of freedom (position only) for a 3-state error',
+    ),
+    # the learned scheduler (``--with-learning``)
+    (
+        'learning/features.py',
+        'theta = x[..., 2] + z[:, 1]',
+        'theta = x[..., 2] - z[:, 1]',
+        'line of sight with the bearing of the wrong sign (vectorized features)',
+    ),
+    (
+        'learning/features.py',
+        'theta = phi + zk[1]',
+        'theta = phi - zk[1]',
+        'line of sight with the bearing of the wrong sign (single-belief features)',
+    ),
+    (
+        'learning/features.py',
+        'll = mean + dev\n    aa = mean - dev',
+        'll = mean - dev\n    aa = mean + dev',
+        'along and across the line of sight swapped (vectorized)',
+    ),
+    (
+        'learning/features.py',
+        'lp = c * b0 + s * b1\n        ap = c * b1 - s * b0',
+        'lp = c * b1 + s * b0\n        ap = c * b0 - s * b1',
+        'position-heading correlations with x and y swapped (single-belief)',
+    ),
+    (
+        'learning/features.py',
+        'out[:, 7] = np.log(z[:, 0])',
+        'out[:, 7] = np.log(z[:, 0] ** 2)',
+        'log of the squared range as the log range',
+    ),
+    (
+        'learning/features.py',
+        'cols = (1, 2, 8, 11, 12) if pc else (1, 2, 8, 11)',
+        'cols = (1, 2, 11, 12) if pc else (1, 2, 11)',
+        'R00 not divided by r^2 in the single-belief los_n12 builder',
+    ),
+    (
+        'learning/rowfeatures.py',
+        "q(B.pos, 'Paa', [(1.0, mean, '1'), (-1.0, half, 'c2'), (-1.0, a01, 's2')])",
+        "q(B.pos, 'Paa', [(1.0, mean, '1'), (-1.0, half, 'c2'), (1.0, a01, 's2')])",
+        'P_aa with the cross term of the wrong sign (row algebra)',
+    ),
+    (
+        'learning/rowfeatures.py',
+        'theta = rows[:, 2:3] + rows[:, 13:14]',
+        'theta = rows[:, 2:3] - rows[:, 13:14]',
+        'row algebra: line of sight with the bearing of the wrong sign',
+    ),
+    (
+        'learning/rowfeatures.py',
+        'out[:, 12:14] = np.asarray(z, dtype=np.float64).reshape(-1, 2)',
+        'out[:, 12:14] = np.asarray(z, dtype=np.float64).reshape(-1, 2)[:, ::-1]',
+        'rows with range and bearing swapped',
+    ),
+    (
+        'learning/rowmodel.py',
+        'out += (z[0], z[1], r00, 0.5 * (r01 + r10), r11)',
+        'out += (z[0], z[1], r11, 0.5 * (r01 + r10), r00)',
+        'hot-path rows with R00 and R11 swapped',
+    ),
+    (
+        'learning/rowmodel.py',
+        'out += (c.position_cov[0], c.position_cov[1], c.position_cov[2])',
+        'out += (c.position_cov[2], c.position_cov[1], c.position_cov[0])',
+        'hot-path rows with the teammate Pxx and Pyy swapped',
+    ),
+    (
+        'learning/rowmodel.py',
+        "merit = trace.copy()\n            return merit.argsort(kind='stable').tolist(), merit",
+        "merit = trace.copy()\n            return (-merit).argsort(kind='stable').tolist(), merit",
+        'dnn chooses the largest predicted trace (argmax)',
+    ),
+    (
+        'learning/rowmodel.py',
+        "return meta.argsort(kind='stable').tolist(), trace",
+        "return (-meta).argsort(kind='stable').tolist(), trace",
+        "guard's metadata fallback prefers the largest teammate trace",
+    ),
+    (
+        'learning/rowmodel.py',
+        'ang = own.x[2] + Z[:, 1]\n    X = np.stack',
+        'ang = own.x[2] - Z[:, 1]\n    X = np.stack',
+        "guard's local_exact fallback with the bearing of the wrong sign",
+    ),
+    (
+        'learning/schedulers.py',
+        'meta.append(_as_list(m) if pc else m)',
+        'meta.append(_as_list(m)[::-1] if pc else m)',
+        'v1 surrogate fed the position_cov metadata in reverse order',
     ),
 ]
 
@@ -828,7 +1120,25 @@ def coverage_map(targets: list[Path], tests: list[str], out: Path) -> dict:
                     return local
             return None
 
+        collect_calls: set[str] = set()
+
+        def profiler(frame, event, arg):
+            if event == 'call':
+                f = frame.f_code.co_filename
+                if f in wanted and frame.f_code.co_name != '<module>':
+                    collect_calls.add(f'{f}:{_plain_qualname(frame.f_code)}')
+
         class Plugin:
+            @pytest.hookimpl(hookwrapper=True)
+            def pytest_collection(self, session):
+                # product code run at import of a test module (parametrize lists, module
+                # constants): an in-process mutant could not reach what it computed
+                sys.setprofile(profiler)
+                try:
+                    yield
+                finally:
+                    sys.setprofile(None)
+
             @pytest.hookimpl(hookwrapper=True)
             def pytest_runtest_protocol(self, item, nextitem):
                 state['test'] = item.nodeid
@@ -844,7 +1154,7 @@ def coverage_map(targets: list[Path], tests: list[str], out: Path) -> dict:
         code = pytest.main(_pytest_args(tests, ['-p', 'no:randomly']), plugins=[Plugin()])
         out.write_text(
             json.dumps({'code': int(code), 'hits': {k: sorted(v) for k, v in hits.items()},
-                        'durations': durations})
+                        'durations': durations, 'collect_calls': sorted(collect_calls)})
         )  # fmt: skip
         return 0
 
@@ -854,6 +1164,161 @@ def coverage_map(targets: list[Path], tests: list[str], out: Path) -> dict:
         sys.exit(f'the unmutated fast suite fails (pytest exit {data["code"]}); fix it first')
     data['seconds'] = secs
     return data
+
+
+def _plain_qualname(code) -> str:
+    """A code object's qualified name without ``<locals>`` (the form :func:`_qualname` gives)."""
+    q = getattr(code, 'co_qualname', code.co_name)
+    return '.'.join(p for p in q.split('.') if p != '<locals>')
+
+
+def _called_at_collection(m: Mutant, cov: dict) -> bool:
+    """Did collecting the tests run ``m``'s function (so a patched copy comes too late)?"""
+    f = f'{REPO / m.path}:'
+    for call in cov.get('collect_calls', ()):
+        if call.startswith(f):
+            q = call[len(f) :]
+            if q == m.func or q.startswith(m.func + '.'):
+                return True
+    return False
+
+
+# --- in-process mutants: collect once, fork per mutant, patch the code objects --------
+
+
+class _NoPatch(Exception):  # noqa: N818 - a signal, not an error
+    """The mutant cannot be applied to the loaded module in place (run it fresh)."""
+
+
+def _function_table(ns: dict, modname: str, filename: str) -> dict:
+    """qualified name -> function object, for the functions ``filename`` defines in ``ns``.
+
+    Module-level functions, methods (also static/class methods, properties, and what
+    decorators wrap) of the module's classes, recursively; generated code (dataclass
+    methods) is left out, it is rebuilt only by a fresh import.
+    """
+    out: dict = {}
+
+    def add(f) -> None:
+        for _ in range(8):
+            if isinstance(f, (staticmethod, classmethod)):
+                f = f.__func__
+                continue
+            if isinstance(f, property):
+                for g in (f.fget, f.fset, f.fdel):
+                    if g is not None:
+                        add(g)
+                return
+            if isinstance(f, types.FunctionType) and f.__code__.co_filename == filename:
+                out.setdefault(_plain_qualname(f.__code__), f)
+            w = getattr(f, '__wrapped__', None)
+            if w is None or w is f:
+                return
+            f = w
+
+    seen: set[int] = set()
+
+    def walk(cls) -> None:
+        if id(cls) in seen:
+            return
+        seen.add(id(cls))
+        for v in list(vars(cls).values()):
+            if isinstance(v, type) and getattr(v, '__module__', None) == modname:
+                walk(v)
+            else:
+                add(v)
+
+    for v in list(ns.values()):
+        if isinstance(v, type) and getattr(v, '__module__', None) == modname:
+            walk(v)
+        else:
+            add(v)
+    return out
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b)
+    except Exception:  # noqa: BLE001 - e.g. numpy arrays among the defaults
+        return a is b
+
+
+def patch_in_place(module, code) -> int:
+    """Give the loaded ``module``'s functions the mutated module's code; how many changed.
+
+    The mutated module is executed into a scratch namespace; every function whose code or
+    defaults differ gets the new ``__code__`` (and defaults) in place, so each reference
+    already taken (``from .dmv import dmv_update`` elsewhere, a test module's import, a
+    bound method) runs the mutant. Raises :class:`_NoPatch` where that cannot be exact.
+    """
+    filename = module.__file__
+    ns = {
+        '__name__': module.__name__,
+        '__file__': filename,
+        '__package__': module.__package__,
+        '__spec__': module.__spec__,
+        '__builtins__': __builtins__,
+    }
+    exec(code, ns)
+    old = _function_table(vars(module), module.__name__, filename)
+    new = _function_table(ns, module.__name__, filename)
+    if set(old) != set(new):
+        raise _NoPatch(f'functions differ: {sorted(set(old) ^ set(new))}')
+    changed = 0
+    for q, nf in new.items():
+        of = old[q]
+        same_code = of.__code__ == nf.__code__
+        if (
+            same_code
+            and _same(of.__defaults__, nf.__defaults__)
+            and _same(of.__kwdefaults__, nf.__kwdefaults__)
+        ):
+            continue
+        if of.__code__.co_freevars != nf.__code__.co_freevars:
+            raise _NoPatch(f'{q}: free variables differ')
+        of.__code__ = nf.__code__
+        of.__defaults__ = nf.__defaults__
+        of.__kwdefaults__ = nf.__kwdefaults__
+        changed += 1
+    if not changed:
+        raise _NoPatch('no function changed')
+    return changed
+
+
+NO_PATCH = 77  # exit code of an in-process child that could not apply its mutant
+
+
+def _inproc_code(m: Mutant):
+    if m.site is not None:
+        tree, _ = mutate(m.original, *m.site)
+        return compile(tree, str(REPO / m.path), 'exec')
+    return compile(m.source, str(REPO / m.path), 'exec')
+
+
+def start_inproc(m: Mutant, items: list) -> int:
+    """Fork a child of the collected session that patches ``m`` in and runs ``items``."""
+    code = _inproc_code(m)
+
+    def run():
+        from _pytest.runner import runtestprotocol
+
+        mod = sys.modules.get(m.module)
+        if mod is None:  # not imported by the collection: the first import gets the mutant
+            sys.meta_path.insert(0, _Finder(m.module, str(REPO / m.path), code))
+        else:
+            try:
+                patch_in_place(mod, code)
+            except _NoPatch:
+                return NO_PATCH
+        for k, item in enumerate(items):
+            nxt = items[k + 1] if k + 1 < len(items) else None
+            reports = runtestprotocol(item, log=False, nextitem=nxt)
+            if any(r.failed for r in reports):
+                return 1
+        return 0
+
+    m.tests_run = len(items)
+    return _spawn(run)
 
 
 def _index(cov: dict) -> dict[str, dict[int, list[str]]]:
@@ -1066,37 +1531,101 @@ def _row(name, r) -> str:
     )
 
 
+def run_pool(queue: list[Mutant], start, finish, report, jobs: int) -> None:
+    """Run ``queue`` with at most ``jobs`` children at a time.
+
+    ``start(m)`` returns (pid, timeout s) or None when ``m`` needs no child;
+    ``finish(m, exit code, seconds)`` records a child's end (exit code -9 after the timeout).
+    """
+    running: dict[int, tuple[Mutant, float, float]] = {}
+    queue = list(queue)
+    while queue or running:
+        while queue and len(running) < jobs:
+            m = queue.pop(0)
+            started = start(m)
+            if started is None:
+                report(m)
+                continue
+            pid, timeout = started
+            running[pid] = (m, time.monotonic(), timeout)
+        pid, status = os.waitpid(-1, os.WNOHANG)
+        if pid and pid in running:
+            m, t0, _ = running.pop(pid)
+            finish(m, os.waitstatus_to_exitcode(status), time.monotonic() - t0)
+            report(m)
+            continue
+        now = time.monotonic()
+        for pid, (m, t0, timeout) in list(running.items()):
+            if now - t0 > timeout:
+                _kill(pid)
+                running.pop(pid)
+                finish(m, -9, now - t0)
+                report(m)
+        time.sleep(0.01)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the command line, run the mutants, print the table (exit 1 below --min-score)."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--only', default='', help='only target paths containing this text')
     ap.add_argument('--list', action='store_true', help='list the mutants and exit')
+    ap.add_argument(
+        '--with-learning', action='store_true', help='also dmv_sched/learning (LEARNING)'
+    )
+    ap.add_argument('--semantic-only', action='store_true', help='only the hand-written mutants')
     ap.add_argument('--tests', nargs='*', default=None, help='test paths (default: the fast set)')
     ap.add_argument('--results', default='/tmp/dmv_mutate_results.json', help='JSON output')
     ap.add_argument('--resume', action='store_true', help='reuse outcomes in --results')
     ap.add_argument(
         '--reuse-coverage', action='store_true', help='reuse the call trace of an earlier run'
     )
+    ap.add_argument(
+        '--coverage-file', default='', help='the call trace (default: beside --results)'
+    )
+    ap.add_argument('--coverage-only', action='store_true', help='take the call trace and exit')
     ap.add_argument('--key', default='', help='run only mutants whose key contains this text')
+    ap.add_argument(
+        '--keys-file', default='', help='run only the mutants whose keys it lists (JSON)'
+    )
     ap.add_argument('--jobs', type=int, default=1, help='mutants run at the same time')
     ap.add_argument(
         '--sample', type=int, default=0, help='run the semantic mutants and N generated ones'
     )
-    ap.add_argument('--seed', type=int, default=1, help='seed of --sample')
+    ap.add_argument('--seed', type=int, default=1, help='seed of --sample and --verify')
     ap.add_argument(
         '--static',
         action='store_true',
         help='no call-trace run: every mutant runs its mirror test file, then the references, '
         'then the other test files, to the first failure (a loaded machine)',
     )
+    ap.add_argument(
+        '--fresh',
+        action='store_true',
+        help='every mutant in a fresh import of the product and the tests (slow; the default '
+        'patches the collected session in a forked child and runs only module-level mutants '
+        'fresh)',
+    )
+    ap.add_argument(
+        '--verify',
+        type=int,
+        default=30,
+        help='in-process run: also run every survivor and N killed mutants fresh (agreement)',
+    )
     ap.add_argument('--timeout', type=float, default=1800.0, help='seconds per mutant (--static)')
     ap.add_argument('--min-score', type=float, default=90.0, help='percent; exit 1 below it')
     args = ap.parse_args(argv)
 
-    targets = [p for p in default_targets() if args.only in str(p.relative_to(REPO))]
+    targets = [
+        p for p in default_targets(args.with_learning) if args.only in str(p.relative_to(REPO))
+    ]
     mutants, spans, stale = build_mutants(targets)
     if args.key:
         mutants = [m for m in mutants if args.key in m.key]
+    if args.semantic_only:
+        mutants = [m for m in mutants if ':semantic:' in m.key]
+    if args.keys_file:
+        wanted = set(json.loads(Path(args.keys_file).read_text()))
+        mutants = [m for m in mutants if m.key in wanted]
     if args.sample:
         # every semantic mutant and a seeded uniform sample of the generated ones: the
         # score of the sample estimates the full run's (binomial standard error shown)
@@ -1116,7 +1645,7 @@ def main(argv: list[str] | None = None) -> int:
     os.chdir(REPO)
     sys.path.insert(0, str(REPO))  # the working tree's dmv_sched, as `python -m pytest` sees it
     preload()
-    cov_file = Path(args.results).with_suffix('.coverage.json')
+    cov_file = Path(args.coverage_file or Path(args.results).with_suffix('.coverage.json'))
     if args.static:
         cov = {'hits': {}, 'durations': {}, 'seconds': 0.0}
     elif args.reuse_coverage and cov_file.exists():
@@ -1124,7 +1653,11 @@ def main(argv: list[str] | None = None) -> int:
         cov.setdefault('seconds', 0.0)
     else:
         print(f'coverage run of {" ".join(tests)} ...', flush=True)
-        cov = coverage_map(targets, tests, cov_file)
+        # every target's lines, whatever --only says: one trace serves later --only runs
+        cov = coverage_map(default_targets(with_learning=True), tests, cov_file)
+    if args.coverage_only:
+        print(f'  {len(cov["durations"])} tests, {cov["seconds"]:.0f} s -> {cov_file}')
+        return 0
     base = sum(cov['durations'].values())
     print(f'  {len(cov["durations"])} tests, {cov["seconds"]:.0f} s', flush=True)
 
@@ -1143,55 +1676,63 @@ def main(argv: list[str] | None = None) -> int:
     for m in mutants:
         if m.key in done:
             m.outcome = done[m.key]['outcome']
-    running: dict[int, tuple[Mutant, float, float]] = {}
+            m.extra = {k: v for k, v in done[m.key].items() if k not in _ROW_KEYS}
     finished = 0
+    total = len(pending)
 
     def report(m: Mutant) -> None:
         nonlocal finished
         finished += 1
-        if m.outcome != 'killed':
+        if m.outcome not in ('killed', ''):
             tag = 'equivalent' if m.key in equivalent else m.outcome.upper()
-            print(f'[{finished}/{len(pending)}] {tag}: {m.path}:{m.line} {m.key}', flush=True)
+            print(f'[{finished}/{total}] {tag}: {m.path}:{m.line} {m.key}', flush=True)
         if finished % 50 == 0:
             spent = time.monotonic() - began
-            print(f'  ... {finished}/{len(pending)} in {spent:.0f} s', flush=True)
+            print(f'  ... {finished}/{total} in {spent:.0f} s', flush=True)
         _save(res_path, mutants)
 
-    queue = list(pending)
-    while queue or running:
-        while queue and len(running) < args.jobs:
-            m = queue.pop(0)
-            if args.static:
-                sel, timeout = static_tests(m, tests), args.timeout
-            else:
-                sel = select_tests(m, index, spans[m.path])
-                if not sel:
-                    m.outcome = 'uncovered'
-                    report(m)
-                    continue
-                sel.sort(key=lambda t: (cov['durations'].get(t, 0.0), t))
-                timeout = 30.0 + 4.0 * sum(cov['durations'].get(t, 0.0) for t in sel)
-            running[start_mutant(m, sel)] = (m, time.monotonic(), timeout)
-        pid, status = os.waitpid(-1, os.WNOHANG)
-        if pid:
-            m, t0, _ = running.pop(pid)
-            finish_mutant(m, os.waitstatus_to_exitcode(status), time.monotonic() - t0)
-            report(m)
-            continue
-        now = time.monotonic()
-        for pid, (m, t0, timeout) in list(running.items()):
-            if now - t0 > timeout:
-                _kill(pid)
-                running.pop(pid)
-                finish_mutant(m, -9, now - t0)
-                if args.static:  # a slow machine, not a hung mutant: no verdict
-                    m.outcome = 'timeout'
-                report(m)
-        time.sleep(0.02)
+    def selected(m: Mutant) -> list[str] | None:
+        sel = select_tests(m, index, spans[m.path])
+        if sel:
+            sel.sort(key=lambda t: (cov['durations'].get(t, 0.0), t))
+        return sel
+
+    def timeout_of(sel: list[str]) -> float:
+        return 30.0 + 4.0 * sum(cov['durations'].get(t, 0.0) for t in sel)
+
+    def start_fresh(m: Mutant):
+        if args.static:
+            return start_mutant(m, static_tests(m, tests)), args.timeout
+        sel = selected(m)
+        if not sel:
+            m.outcome = 'uncovered'
+            return None
+        return start_mutant(m, sel), timeout_of(sel)
+
+    def finish_fresh(m: Mutant, rc: int, secs: float) -> None:
+        finish_mutant(m, rc, secs)
+        if rc == -9 and args.static:  # a slow machine, not a hung mutant: no verdict
+            m.outcome = 'timeout'
+
+    if args.static or args.fresh:
+        run_pool(pending, start_fresh, finish_fresh, report, args.jobs)
+    else:
+        run_inproc(pending, tests, cov, selected, timeout_of, report, args, cov_file, mutants)
     _save(res_path, mutants)
     print()
     print(table(mutants, equivalent))
     print(f'(fast-suite baseline {base:.0f} s; mutation run {time.monotonic() - began:.0f} s)')
+    inproc = [m for m in mutants if 'inproc' in m.extra and 'fresh' in m.extra]
+    if inproc:
+        agree = sum(1 for m in inproc if m.extra['inproc'] == m.extra['fresh'])
+        print(
+            f'in-process vs fresh import, {len(inproc)} mutants run both ways: {agree} agree'
+            + ''.join(
+                f'\n  differs: {m.key} (in-process {m.extra["inproc"]}, fresh {m.extra["fresh"]})'
+                for m in inproc
+                if m.extra['inproc'] != m.extra['fresh']
+            )
+        )
     unused = sorted(set(equivalent) - {m.key for m in mutants})
     for u in unused:
         print(f'note: {EQUIVALENT_FILE.name} lists a mutant that no longer exists: {u}')
@@ -1203,6 +1744,93 @@ def main(argv: list[str] | None = None) -> int:
     killed = sum(1 for m in mutants if m.outcome == 'killed')
     score = 100.0 * killed / denom if denom else 100.0
     return 0 if score >= args.min_score and not stale else 1
+
+
+def run_inproc(pending, tests, cov, selected, timeout_of, report, args, cov_file, mutants):
+    """Collect the fast suite once; each mutant patched into a forked child of it.
+
+    Module-level mutants (constants, class bodies), functions the collection itself ran,
+    and mutants the patch cannot apply go to a fresh-import run (a subprocess of this
+    script with ``--fresh``), as do every survivor and ``--verify`` killed ones (their
+    two outcomes are kept; the fresh one counts).
+    """
+    import pytest
+
+    fresh: list[Mutant] = []
+    inproc: list[tuple[Mutant, list[str]]] = []
+    for m in pending:
+        sel = selected(m)
+        if not sel:
+            m.outcome = 'uncovered'
+            report(m)
+        elif m.func == '<module>' or _called_at_collection(m, cov):
+            fresh.append(m)
+        else:
+            inproc.append((m, sel))
+    sels = {m.key: sel for m, sel in inproc}
+    print(
+        f'{len(inproc)} mutants in process, {len(fresh)} at module level or run while '
+        'collecting (fresh imports)',
+        flush=True,
+    )
+
+    def body(items: dict) -> None:
+        def start(m: Mutant):
+            chosen = [items[t] for t in sels[m.key] if t in items]
+            if not chosen:
+                m.outcome = 'uncovered'
+                return None
+            return start_inproc(m, chosen), timeout_of(sels[m.key])
+
+        def finish(m: Mutant, rc: int, secs: float) -> None:
+            if rc == NO_PATCH:
+                fresh.append(m)
+                m.outcome = ''
+                return
+            finish_mutant(m, rc, secs)
+            m.extra['inproc'] = m.outcome
+
+        run_pool([m for m, _ in inproc], start, finish, report, args.jobs)
+
+    class Plugin:
+        @pytest.hookimpl(tryfirst=True)
+        def pytest_runtestloop(self, session):
+            body({item.nodeid: item for item in session.items})
+            return True
+
+    if inproc:
+        pytest.main(_pytest_args(tests, ['-s', '-p', 'no:randomly']), plugins=[Plugin()])
+    survivors = [m for m, _ in inproc if m.outcome in ('survived', 'uncovered')]
+    killed = [m for m, _ in inproc if m.outcome == 'killed']
+    rng = random.Random(args.seed)
+    check = survivors + rng.sample(killed, min(args.verify, len(killed)))
+    keys = [m.key for m in fresh] + [m.key for m in check if m not in fresh]
+    if not keys:
+        return
+    print(f'fresh-import run of {len(keys)} mutants ...', flush=True)
+    keys_file = Path(args.results).with_suffix('.fresh-keys.json')
+    keys_file.write_text(json.dumps(keys))
+    sub_results = Path(args.results).with_suffix('.fresh.json')
+    cmd = [sys.executable, str(Path(__file__).resolve()), '--fresh', '--reuse-coverage',
+           '--coverage-file', str(cov_file), '--keys-file', str(keys_file),
+           '--results', str(sub_results), '--jobs', str(args.jobs), '--min-score', '0',
+           *(['--with-learning'] if args.with_learning else []), '--tests', *tests]  # fmt: skip
+    import subprocess
+
+    subprocess.run(cmd, check=False)
+    rows = {r['key']: r for r in json.loads(sub_results.read_text())['mutants']}
+    for m in mutants:
+        r = rows.get(m.key)
+        if r is None:
+            continue
+        m.extra['fresh'] = r['outcome']
+        m.outcome = r['outcome']
+        m.seconds = r['seconds']
+        if 'inproc' not in m.extra:
+            m.extra['mode'] = 'fresh'
+
+
+_ROW_KEYS = ('key', 'path', 'line', 'outcome', 'seconds', 'tests')
 
 
 def _save(path: Path, mutants: list[Mutant]) -> None:

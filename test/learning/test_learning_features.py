@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
@@ -163,3 +165,74 @@ def test_spec_from_card_mismatch():
         FeatureSpec.from_dict(data)
     with pytest.raises(LearningError, match=r'lacks name/version/names'):
         FeatureSpec.from_dict({'name': 'paper16'})
+
+
+def reference_los(x, P, R, meta, z, pc: bool, ratio: bool):
+    """The line-of-sight features written out with rotation matrices (no shared code).
+
+    C = [e_l e_a] with e_l = (cos t, sin t), t = phi_i + bearing: the world angle of the
+    line of sight; the position block of P_i (and P_j's) taken into that frame by
+    C^T P C, the heading kept; correlations from the rotated 3x3 covariance. ``ratio``:
+    the position variances (and R00, the teammate's) divided by the squared range.
+    """
+    rows = []
+    for zk, mk in zip(z, meta, strict=True):
+        t = x[2] + zk[1]
+        c, s = math.cos(t), math.sin(t)
+        T = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # columns e_l, e_a, e_phi
+        Q = T.T @ P @ T
+        r2 = zk[0] ** 2 if ratio else 1.0
+        row = [
+            math.log(np.trace(P)),
+            math.log(Q[0, 0] / r2),
+            math.log(Q[1, 1] / r2),
+            math.log(Q[2, 2]),
+            Q[0, 1] / math.sqrt(Q[0, 0] * Q[1, 1]),
+            Q[0, 2] / math.sqrt(Q[0, 0] * Q[2, 2]),
+            Q[1, 2] / math.sqrt(Q[1, 1] * Q[2, 2]),
+            math.log(zk[0]),
+            math.log(R[0, 0] / r2),
+            math.log(R[1, 1]),
+            R[0, 1] / math.sqrt(R[0, 0] * R[1, 1]),
+        ]
+        if pc:
+            Pj = np.array([[mk[0], mk[1]], [mk[1], mk[2]]])
+            Qj = T[:2, :2].T @ Pj @ T[:2, :2]
+            row += [
+                math.log(Qj[0, 0] / r2),
+                math.log(Qj[1, 1] / r2),
+                Qj[0, 1] / math.sqrt(Qj[0, 0] * Qj[1, 1]),
+            ]
+        else:
+            row.append(math.log(mk / r2))
+        rows.append(row)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize(
+    ('name', 'pc', 'ratio'),
+    [
+        ('los12', False, False),
+        ('los_pc14', True, False),
+        ('los_n12', False, True),  # the default dnn model's features (trace metadata)
+        ('los_npc14', True, True),  # the default position_cov model's
+    ],
+)
+@pytest.mark.parametrize('seed', range(3))
+def test_los_features_equal_an_explicit_rotation_of_the_covariances(name, pc, ratio, seed):
+    """Each column against C^T P C by hand: a swapped along/across pair, a bearing sign, a
+    missing r^2 or a correlation of the wrong pair changes a value far beyond float32."""
+    rng = np.random.default_rng(40 + seed)
+    x, P, R, tj, z = candidates(rng, 5)
+    x = np.array([3.0, -1.0, 2.9])  # yaw near +pi: the line of sight crosses the seam
+    R = np.array([[0.03, 0.004], [0.004, 0.01]])  # correlated: rho_R is not 0
+    z[0, 1] = 0.5 * math.pi  # a teammate to the left: along and across differ most
+    if pc:
+        B = rng.normal(size=(5, 2, 2))
+        Pj = 0.1 * (B @ B.transpose(0, 2, 1)) + 0.01 * np.eye(2)
+        meta = np.stack([Pj[:, 0, 0], Pj[:, 0, 1], Pj[:, 1, 1]], axis=1)
+    else:
+        meta = tj
+    want = reference_los(x, P, R, meta, z, pc, ratio)
+    got = build_features(name, x, P, R, meta, z).astype(np.float64)
+    np.testing.assert_allclose(got, want, rtol=2e-6, atol=2e-6)

@@ -1,4 +1,8 @@
-"""TrackRecorder sampling and NEES/RMSE of known cases."""
+"""The figures of dmv_sched.sim.metrics: TrackRecorder sampling, NEES/RMSE of known cases.
+
+Here, not in test/sim, so the fast suite of issue 18 (test/core, test/evaluation, test/learning)
+runs them: every figure the evaluation reports comes from this module.
+"""
 
 from __future__ import annotations
 
