@@ -94,6 +94,20 @@ class MetadataBoard:
     come. This makes what a robot sees independent of message timing: the offline
     engine and the ROS node, driving this same class, see the same metadata.
 
+    Start-up (the same rule from the first message of a bag): a teammate is a candidate
+    at ``t`` only through metadata stamped before ``t``, so a teammate that initializes
+    at or after ``t`` is not one, and a teammate that initialized before ``t`` is one
+    (its first metadata is stamped at its initialization). A step therefore waits for a
+    teammate it has *never* heard from as for a live one (:meth:`awaited`), as long as
+    that teammate's agent is known to run (discovered): its first metadata may be on
+    the way, and the step cannot know whether that stamp is before ``t``. A teammate
+    that is not running is not waited for, nor one heard from but silent for longer than
+    the metadata age limit (it stopped). The offline engine meets the rule by
+    construction: every robot runs from its initialization, its first metadata (at its
+    initialization stamp) is on the board before any step, and events run in stamp
+    order, so every view is final when a step reads it. The ROS agent
+    (:mod:`dmv_sched.protocol.runtime`) meets it by waiting while :meth:`awaited`.
+
     Keeps the last ``depth`` messages per teammate (bounded memory).
     """
 
@@ -136,12 +150,26 @@ class MetadataBoard:
         newest = self.newest(agent_id)
         return newest is not None and newest.stamp_ns >= t_ns
 
+    def awaited(self, agent_id: int, t_ns: int, max_age_ns: int, running: bool = True) -> bool:
+        """True if a step at ``t_ns`` must wait for ``agent_id``'s metadata (start-up rule).
+
+        Its ``view(t_ns)`` may still change (not :meth:`settled`) and it is present:
+        heard from within ``max_age_ns`` before ``t_ns``, or never heard from and
+        ``running`` (its agent is known to run: discovered, in the ROS agent).
+        """
+        if self.settled(agent_id, t_ns):
+            return False
+        newest = self.newest(agent_id)
+        if newest is None:
+            return bool(running)
+        return newest.stamp_ns >= t_ns - max_age_ns
+
     def drop(self, agent_id: int) -> None:
-        """Forget ``agent_id`` (it restarted, or time jumped)."""
+        """Forget ``agent_id`` (it restarted, or time jumped): awaited again from scratch."""
         self._md.pop(agent_id, None)
 
     def clear(self) -> None:
-        """Forget everything."""
+        """Forget everything (a time jump: the team starts again)."""
         self._md.clear()
 
     def __len__(self) -> int:

@@ -41,6 +41,10 @@ class Transport(Protocol):
         """Forget the request ``handle`` to ``j`` (its answer, if any, is ignored)."""
         ...
 
+    def running(self, j: int) -> bool:
+        """True if ``j``'s agent is known to run (discovered: its GetBelief server is there)."""
+        ...
+
 
 class BeliefRequests:
     """The requests of the step in progress (see the module docstring)."""

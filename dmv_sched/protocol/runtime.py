@@ -89,6 +89,10 @@ class RuntimeSettings:
     initial_covariance: tuple[float, float, float]
 
 
+#: Most inputs held before the initializing ground truth (20000: the stream readers' depth)
+INIT_HOLD_MAX = 20000
+
+
 @dataclass(frozen=True)
 class StepCost:
     """What one measurement step exchanged, for its ScheduleDecision.
@@ -155,6 +159,7 @@ class AgentRuntime:
         self.core_config = core_config
         self.scheduler = scheduler
         self.out = outputs
+        self.transport = transport
         self.clock = clock
         self.perf = perf
         self.counters: Counter[str] = Counter()
@@ -175,6 +180,8 @@ class AgentRuntime:
         )
         self.step: MeasurementStep | None = None
         self.deferred: _Deferred | None = None
+        #: the input that initializes (ground truth at or after start_time_ns) has arrived
+        self._init_input_seen = not settings.init_from_ground_truth
         self._wall0 = 0.0
         self.next_pose_ns: int | None = None
         self.latency_ms: dict[str, list[float]] = {'propagation': [], 'measurement_step': []}
@@ -189,6 +196,8 @@ class AgentRuntime:
             return
         if r.jumped_from is not None:
             self._time_jump(r.jumped_from, t_ns)
+        if kind == InputKind.GROUND_TRUTH and t_ns >= self.settings.start_time_ns:
+            self._init_input_seen = True
         if self.core is not None and r.late:
             n = self._count('late_inputs')
             if n:
@@ -260,7 +269,7 @@ class AgentRuntime:
         now = self.clock()
         self.requests.check_timeouts(now)
         if self.deferred is not None and now >= self.deferred.deadline:
-            self.counters['metadata_wait_timeouts'] += 1
+            self._wait_ran_out(self.deferred)
             self._start_deferred()
         if self.buffer.idle(now) and self.step is None and self.deferred is None:
             self._drain(flush=True)
@@ -292,8 +301,21 @@ class AgentRuntime:
 
     # -- processing ----------------------------------------------------------------------
     def _drain(self, flush: bool) -> None:
-        """Process due inputs in stamp order while no step is under way."""
+        """Process due inputs in stamp order while no step is under way.
+
+        Before initialization from ground truth, inputs are held until a ground truth at
+        or after ``start_time_ns`` is in the buffer: the topics are separate streams, and
+        a ground-truth backlog must not let odometry after the initialization stamp go
+        by unused (the offline engine starts each robot at that sample and uses every
+        input from it on). At most :data:`INIT_HOLD_MAX` inputs are held; beyond that
+        the oldest are skipped (a source without ground truth).
+        """
+        while not self._init_input_seen and len(self.buffer) > INIT_HOLD_MAX:
+            self.buffer.pop_due(flush=True)
+            self.counters['skipped_before_ground_truth'] += 1
         while self.step is None and self.deferred is None:
+            if not self._init_input_seen:
+                return
             item = self.buffer.pop_due(flush)
             if item is None:
                 return
@@ -362,6 +384,7 @@ class AgentRuntime:
         self.deferred = None
         self.board.clear()
         self.core = None
+        self._init_input_seen = not self.settings.init_from_ground_truth
         self.next_pose_ns = None
         if self.settings.init_from_ground_truth:
             self.out.ground_truth_wanted(True)
@@ -403,21 +426,35 @@ class AgentRuntime:
         if self._metadata_settled():
             self._start_deferred()
 
-    def _metadata_settled(self) -> bool:
-        """The deferred step's view of its measured, live teammates can no longer change."""
-        t, meas = self.deferred.t_ns, self.deferred.measurements
+    def _awaited(self, d: _Deferred) -> list[int]:
+        """Measured teammates whose metadata the deferred step waits for (the board's rule).
+
+        :meth:`~dmv_sched.core.agent.MetadataBoard.awaited`: live teammates (heard from
+        within ``metadata_max_age``) and running ones never heard from (at start-up:
+        their first metadata is on the way), until their view at the stamp is final.
+        """
         max_age = self.core_config.metadata_max_age_ns
         me, team = self.settings.robot_id, self.settings.team
-        for m in meas:
-            j = m.target_id
-            if j == me or j not in team:
-                continue
-            newest = self.board.newest(j)
-            if newest is None or newest.stamp_ns < t - max_age:
-                continue  # not heard from lately: nothing to wait for
-            if not self.board.settled(j, t):
-                return False
-        return True
+        ids = sorted({m.target_id for m in d.measurements} & set(team) - {me})
+        running = self.transport.running
+        return [j for j in ids if self.board.awaited(j, d.t_ns, max_age, running(j))]
+
+    def _metadata_settled(self) -> bool:
+        """The deferred step's view of its measured, present teammates can no longer change."""
+        return not self._awaited(self.deferred)
+
+    def _wait_ran_out(self, d: _Deferred) -> None:
+        """The metadata wait of ``d`` ran out: counted, and said (first 3, every 1000th)."""
+        late = self._awaited(d)
+        n = self._count('metadata_wait_timeouts')
+        if n:
+            self.out.log(
+                True,
+                f'metadata wait #{n}: the step at {d.t_ns * 1e-9:.3f} s goes on after '
+                f'metadata_wait ({self.settings.metadata_wait_s:g} s) without the final '
+                f'metadata of robots {late} (never heard from: '
+                f'{[j for j in late if self.board.newest(j) is None]})',
+            )
 
     def _start_deferred(self) -> None:
         d = self.deferred

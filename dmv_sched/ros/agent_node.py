@@ -208,6 +208,11 @@ class AgentNode(StartupParameterNode):
         """Forget a request's future."""
         self.clients_[j].remove_pending_request(future)
 
+    def running(self, j: int) -> bool:
+        """Teammate j's agent is discovered (its get_belief server is matched)."""
+        client = self.clients_.get(j)
+        return client is not None and client.service_is_ready()
+
     def _on_response(self, j: int, future) -> None:
         requests = self.runtime.requests
         if not requests.owns(j, future):

@@ -37,6 +37,13 @@ from dmv_sched.sim.engine import Decision, summarize_decisions
 from dmv_sched.sim.metrics import TrackRecorder, team_metrics
 from dmv_sched_interfaces.msg import ScheduleDecision
 
+#: After the replay, with every robot's pose at the end: quiet this long [s, wall] means the
+#: agents are done. Longer than an agent's idle flush (idle_flush 1 s, confirmed at the next
+#: 20 ms tick) and the steps it releases: the last measurement of a bag sits within the
+#: reorder window of the last odometry, so only that flush processes it (with 1.0 s the
+#: report was written ~0.1 s before the agents' last decisions)
+DONE_QUIET_S = 2.5
+
 SUMMARY = "Scores every robot's pose against ground truth (RMSE, NEES) and sums communication."
 
 
@@ -100,8 +107,9 @@ class EvaluatorNode(StartupParameterNode):
     def check_finished(self) -> None:
         """After the replay's end: report and exit once the agents are done.
 
-        Done: every robot's pose has reached the end and nothing came for 1 s (the last
-        decisions), or nothing came for ``quiet_time`` (an agent that stopped early).
+        Done: every robot's pose has reached the end and nothing came for
+        :data:`DONE_QUIET_S` (the last decisions), or nothing came for ``quiet_time`` (an
+        agent that stopped early).
         """
         if self.replay_end_ns is None or STOP:
             return
@@ -111,7 +119,7 @@ class EvaluatorNode(StartupParameterNode):
         self.last_check = now
         quiet = now - self.last_input_wall
         lagging = self.lagging()
-        if (not lagging and quiet >= 1.0) or quiet >= self.p['quiet_time']:
+        if (not lagging and quiet >= DONE_QUIET_S) or quiet >= self.p['quiet_time']:
             note = f' (robots {lagging} did not reach the end)' if lagging else ''
             self.get_logger().info(f'replay over and the agents done{note}: final report')
             STOP.request()

@@ -220,3 +220,20 @@ def test_a_failed_belief_request_drops_the_candidate_and_the_step_goes_on():
     pending = core.begin_step(2 * S, meas, {2: _md(2, 2 * S - 1, 0.1)}, make_scheduler('sg'))
     with pytest.raises(CoreError, match='still waits for'):
         pending.finish()
+
+
+def test_awaited_is_the_start_up_rule():
+    """Wait for a live teammate or a running one never heard from; not for a stopped one."""
+    s = 1_000_000_000
+    board = MetadataBoard()
+    t, age = 10 * s, 2 * s
+    assert board.awaited(2, t, age)  # never heard from, running: its first one may come
+    assert not board.awaited(2, t, age, running=False)  # not running: nothing will come
+    board.add(Metadata(2, 9 * s, 0.1))
+    assert board.awaited(2, t, age, running=False)  # live: a later one may precede t
+    board.add(Metadata(2, t, 0.1))
+    assert not board.awaited(2, t, age)  # settled: view(t) is final
+    board.add(Metadata(3, 7 * s, 0.1))
+    assert not board.awaited(3, t, age)  # heard from, silent for 3 s > 2 s: stopped
+    board.clear()
+    assert board.awaited(3, t, age) and not board.awaited(3, t, age, running=False)

@@ -34,6 +34,10 @@ class Ports:
         self.poses: list[Belief] = []
         self.logs: list[str] = []
         self.gt_wanted: list[bool] = []
+        self.down: set[int] = set()  # teammates whose agent is not running
+
+    def running(self, j):
+        return j not in self.down
 
     def send(self, j, stamp_ns, allow_prediction):
         self.sent.append((j, stamp_ns, allow_prediction))
@@ -193,3 +197,113 @@ def test_the_map_warning_waits_five_seconds_of_input(clock):
         rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
     assert rt.status()[0] and not any('landmark map' in t for t in ports.logs)
     assert rt.status()[2]['landmark_map'] == 'missing'
+
+
+# -- start-up semantics (issue 15, item 7): the same rule as the offline engine -----------
+
+
+def test_odometry_before_a_late_ground_truth_waits_for_it(clock):
+    """A ground-truth backlog: odometry after the initialization stamp is held, not skipped.
+
+    The engine starts the robot at its first ground truth at or after the start and uses
+    every input from that stamp on; the topics are separate streams, so here 2 s of
+    odometry arrive before the ground truth that initializes.
+    """
+    rt, ports = runtime(clock)
+    for k in range(21):  # odometry at T0 - 0.5 s ... T0 + 1.5 s, 10 Hz
+        rt.push(T0 - 500 * MS + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    assert not rt.initialized and len(rt.buffer) == 21  # held: nothing skipped yet
+    rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
+    assert rt.initialized
+    # the 5 readouts stamped before the ground truth are skipped (the engine's start too);
+    # the 15 up to the watermark less the reorder window are used: 0.5 m/s for 1.4 s
+    assert rt.counters['skipped_before_ground_truth'] == 5
+    assert rt.core.counters['propagations'] == 15
+    assert rt.core.belief.stamp_ns == T0 + 1400 * MS
+    assert abs(rt.core.belief.x[0] - 0.7) < 1e-12
+
+
+def test_held_inputs_before_initialization_are_bounded(clock, monkeypatch):
+    """A source without ground truth: the oldest held inputs are skipped beyond the bound."""
+    import dmv_sched.protocol.runtime as runtime_module
+
+    monkeypatch.setattr(runtime_module, 'INIT_HOLD_MAX', 50)
+    rt, _ = runtime(clock)
+    for k in range(80):
+        rt.push(T0 + k * 10 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    assert len(rt.buffer) == 50 and rt.counters['skipped_before_ground_truth'] == 30
+    assert not rt.initialized
+
+
+def start_without(rt, silent):
+    """Initialized at T0; odometry to T0 + 0.5 s; metadata of the teammates not ``silent``."""
+    rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
+    for k in range(6):
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    for j, trace in ((2, 0.05), (3, 0.20)):
+        if j not in silent:
+            for stamp in (T0 + 400 * MS, T0 + 600 * MS):
+                rt.on_metadata(Metadata(j, stamp, trace), 80)
+
+
+def test_a_step_waits_for_a_teammate_never_heard_from(clock):
+    """Its first metadata (stamped at its initialization, before t) makes it a candidate."""
+    rt, ports = runtime(clock, q=2)
+    start_without(rt, silent={3})
+    t = T0 + 500 * MS
+    step_at(rt, t)
+    assert rt.step is None and rt.deferred is not None  # waits for teammate 3
+    clock.advance(0.2)
+    rt.tick()
+    rt.on_metadata(Metadata(3, T0 + 50 * MS, 0.20), 80)  # initialized at T0 + 50 ms
+    assert rt.deferred is not None  # its view at t may still change
+    rt.on_metadata(Metadata(3, t + 100 * MS, 0.21), 80)  # now final: the first one
+    assert rt.step is not None and [s[0] for s in ports.sent] == [2]
+    assert rt.counters['metadata_wait_timeouts'] == 0
+    assert sorted(rt.step.report.candidates) == [2, 3]
+
+
+def test_a_teammate_that_initializes_after_the_step_is_no_candidate(clock):
+    rt, ports = runtime(clock, q=2)
+    start_without(rt, silent={3})
+    t = T0 + 500 * MS
+    step_at(rt, t)
+    rt.on_metadata(Metadata(3, t + 300 * MS, 0.20), 80)  # its first metadata: after t
+    assert rt.step is not None
+    assert rt.step.report.candidates == [2]
+
+
+def test_a_teammate_whose_agent_is_not_running_is_not_waited_for(clock):
+    rt, ports = runtime(clock, q=2)
+    ports.down = {3}
+    start_without(rt, silent={3})
+    step_at(rt, T0 + 500 * MS)
+    assert rt.step is not None and rt.step.report.candidates == [2]
+    assert rt.counters['metadata_wait_timeouts'] == 0
+
+
+def test_a_running_teammate_that_stays_silent_costs_metadata_wait_per_step(clock):
+    """Its agent runs but never initializes: each step measuring it waits, says so, goes on."""
+    rt, ports = runtime(clock, q=2)
+    start_without(rt, silent={3})
+    t = T0 + 500 * MS
+    step_at(rt, t)
+    clock.advance(0.49)
+    rt.tick()
+    assert rt.step is None  # still waiting
+    clock.advance(0.02)
+    rt.tick()
+    assert rt.counters['metadata_wait_timeouts'] == 1
+    assert any('without the final metadata of robots [3]' in x for x in ports.logs)
+    assert rt.step.report.candidates == [2]
+    # once it sends metadata (stamped before the next step) it is a candidate again
+    rt.requests.answered(2, 1, ResultCode.OK, 150, teammate_belief([2.0, 0.2, 0.0], t))
+    assert rt.step is None
+    rt.on_metadata(Metadata(3, T0 + 700 * MS, 0.2), 80)
+    rt.on_metadata(Metadata(2, T0 + 1500 * MS, 0.05), 80)
+    rt.on_metadata(Metadata(3, T0 + 1500 * MS, 0.2), 80)
+    for k in range(1, 5):
+        rt.push(T0 + 500 * MS + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    step_at(rt, T0 + 1 * S)
+    assert rt.step is not None and rt.step.report.candidates == [2, 3]
+    assert rt.counters['metadata_wait_timeouts'] == 1
