@@ -76,6 +76,8 @@
     frame_id: "map"
     # Period of /diagnostics status [s].
     diagnostics_period: 1.0
+    # Executor serving the node's callbacks: single_threaded (rclpy SingleThreadedExecutor, the default) or events (rclpy.experimental.EventsExecutor: less CPU per message).
+    executor: "single_threaded"
 
 # Per-robot settings, e.g. absolute aiding (landmarks) for robots 1 and 2 only:
 /robot1/agent:

@@ -38,7 +38,6 @@ from collections import Counter
 from pathlib import Path
 
 import rclpy
-import rclpy.clock
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy
 from rosbags.rosbag2 import Reader
@@ -48,7 +47,7 @@ from std_srvs.srv import Trigger
 
 from dmv_sched.errors import DmvSchedError
 from dmv_sched.ros.declare import StartupParameterNode
-from dmv_sched.ros.lifecycle import POLL_S, StopSignal, run_executable
+from dmv_sched.ros.lifecycle import NodeExecutor, StopSignal, run_executable
 from dmv_sched.ros.params import PLAYER_PARAMS, ParameterError
 from dmv_sched.ros.qos import CLOCK_QOS, LATCHED_QOS, STREAM_QOS, qos_from_bag
 
@@ -297,16 +296,8 @@ def _brief(names: list[str]) -> str:
 
 def _play(node: BagPlayer, stop: StopSignal) -> None:
     """Play while an executor thread serves the node; let readers drain; print the summary."""
-    from rclpy.executors import SingleThreadedExecutor
-
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
+    executor = NodeExecutor(node)
     done = threading.Event()
-
-    # spin_once() returns only with work (a timeout would make rclpy create a timer per
-    # wait): a steady no-op timer is the work that lets the thread see `done`
-    steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
-    wake = node.create_timer(POLL_S, lambda: None, clock=steady)
 
     def serve() -> None:
         while not done.is_set() and node.context.ok():
@@ -321,9 +312,7 @@ def _play(node: BagPlayer, stop: StopSignal) -> None:
     finally:
         done.set()
         thread.join()
-        node.destroy_timer(wake)
-        executor.remove_node(node)
-        executor.shutdown(timeout_sec=0)
+        executor.close()
     node.get_logger().info(('stopped: ' if summary['stopped'] else 'done: ') + json.dumps(summary))
     print(json.dumps({'bag_player': summary}), flush=True)
 

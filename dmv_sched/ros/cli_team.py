@@ -106,6 +106,13 @@ def add_parser(subparsers, name: str, help_text: str):
         '(default 3.0; the agent parameter metadata_wait, 0.5 on a robot)',
     )
     p.add_argument(
+        '--executor',
+        choices=('events', 'single_threaded'),
+        default='single_threaded',
+        help="every node's executor: rclpy's SingleThreadedExecutor or EventsExecutor "
+        '(default single_threaded; the node parameter executor)',
+    )
+    p.add_argument(
         '--params-file', help='agent params file (default: config/agent.yaml of the package)'
     )
     p.add_argument('--json', help='write the report here')

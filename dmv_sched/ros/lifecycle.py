@@ -72,25 +72,80 @@ class StopSignal:
 STOP = StopSignal()
 
 
-def spin_until_stopped(node, stop: StopSignal) -> None:
-    """Serve ``node``'s callbacks until a stop is asked for or the context ends.
+#: the executors a node can run on (node parameter ``executor``)
+EXECUTORS = ('events', 'single_threaded')
+#: the default (see README, "Executors"): rclpy's SingleThreadedExecutor
+DEFAULT_EXECUTOR = 'single_threaded'
 
-    ``spin_once()`` without a timeout (a timeout makes rclpy create a timer for every wait);
-    a steady no-op timer wakes the executor every ``POLL_S`` so the flag is seen.
+
+class NodeExecutor:
+    """The executor serving one node, chosen by its ``executor`` parameter.
+
+    ``events``: ``rclpy.experimental.EventsExecutor`` (the middleware's on-new-data
+    callbacks, timers in C++; no wait set is rebuilt per callback). It serves what the
+    nodes use: subscriptions, timers (steady and ROS clocks), services, clients with
+    ``call_async`` and done callbacks; not guard conditions (none here). In the Jazzy
+    wheel (rclpy 7.1.6) its ``spin_once()`` and ``spin()`` *without* a timeout run a
+    timer once and then block for good (``bench/repro_events_executor.py``): the first try
+    of this executor hung every agent after the first tick of its discovery timer, before
+    it could announce ``TEAM_READY``.
+    So it is always given ``timeout_sec=POLL_S``; one call runs one ready handler (a
+    subscription handler takes every sample its event counted) or returns after POLL_S,
+    and the stop flag is read in between.
+
+    ``single_threaded``: rclpy's ``SingleThreadedExecutor``; ``spin_once()`` without a
+    timeout (a timeout makes rclpy create a timer for every wait) and a steady no-op
+    timer that wakes it every ``POLL_S``.
     """
-    from rclpy.clock import Clock, ClockType
-    from rclpy.executors import SingleThreadedExecutor
 
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    wake = node.create_timer(POLL_S, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    def __init__(self, node, kind: str | None = None) -> None:
+        """An executor of ``kind`` (default: the node's ``executor`` parameter) for ``node``."""
+        self.node = node
+        self.kind = kind or executor_kind(node)
+        self.wake = None
+        if self.kind == 'events':
+            from rclpy.experimental import EventsExecutor
+
+            self.executor = EventsExecutor(context=node.context)
+        else:
+            from rclpy.clock import Clock, ClockType
+            from rclpy.executors import SingleThreadedExecutor
+
+            self.executor = SingleThreadedExecutor(context=node.context)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.wake = node.create_timer(POLL_S, lambda: None, clock=steady)
+        self.executor.add_node(node)
+
+    def spin_once(self) -> None:
+        """Run ready callbacks; return within about ``POLL_S`` when there are none."""
+        if self.wake is None:
+            self.executor.spin_once(timeout_sec=POLL_S)
+        else:
+            self.executor.spin_once()
+
+    def close(self) -> None:
+        """Detach the node and shut the executor down (the node stays usable)."""
+        if self.wake is not None:
+            self.node.destroy_timer(self.wake)
+        self.executor.remove_node(self.node)
+        self.executor.shutdown(timeout_sec=0)
+
+
+def executor_kind(node) -> str:
+    """The node's ``executor`` parameter, or :data:`DEFAULT_EXECUTOR` if it has none."""
+    if node.has_parameter('executor'):
+        return str(node.get_parameter('executor').value)
+    return DEFAULT_EXECUTOR
+
+
+def spin_until_stopped(node, stop: StopSignal) -> None:
+    """Serve ``node``'s callbacks until a stop is asked for or the context ends."""
+    executor = NodeExecutor(node)
     try:
         while not stop and node.context.ok():
             executor.spin_once()
     finally:
-        node.destroy_timer(wake)
-        executor.remove_node(node)
-        executor.shutdown(timeout_sec=0)
+        executor.close()
 
 
 def run_executable(

@@ -180,6 +180,16 @@ def _seconds(ns: int) -> float:
 
 SCHEDULERS = SCHEDULER_NAMES
 
+#: every node's executor (:class:`dmv_sched.ros.lifecycle.NodeExecutor`)
+EXECUTOR_PARAM = ParamSpec(
+    'executor',
+    'single_threaded',
+    "Executor serving the node's callbacks: single_threaded (rclpy SingleThreadedExecutor, "
+    'the default) or events (rclpy.experimental.EventsExecutor: less CPU per message).',
+    one_of('events', 'single_threaded'),
+)
+
+
 AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'robot_id',
@@ -398,6 +408,7 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'diagnostics_period', 1.0, 'Period of /diagnostics status [s].', at_least(0.0, strict=True)
     ),
+    EXECUTOR_PARAM,
 )
 
 
@@ -566,6 +577,7 @@ PLAYER_PARAMS: tuple[ParamSpec, ...] = (
         'Wall time to stay up after the last message so reliable readers get it [s].',
         at_least(0.0),
     ),
+    EXECUTOR_PARAM,
 )
 
 
@@ -616,6 +628,7 @@ EVALUATOR_PARAMS: tuple[ParamSpec, ...] = (
         'wall time without any pose or decision [s] (an agent that stopped early).',
         at_least(0.0, strict=True),
     ),
+    EXECUTOR_PARAM,
 )
 
 

@@ -116,6 +116,7 @@ def run_team_over_dds(args) -> TeamResult:
         'output': str(report_path),
         'tracks_output': str(log_dir / 'tracks.npz'),
         'start_time_ns': t_start,
+        'executor': args.executor,
     }
 
     def start_agent(r: int, name: str | None = None) -> None:
@@ -154,6 +155,7 @@ def run_team_over_dds(args) -> TeamResult:
             'start_delay': 3.0,
             'drain_time': 1.0,
             'loops': args.loops,
+            'executor': args.executor,
         }
         wall0 = time.monotonic()
         player = team.start(
@@ -211,6 +213,7 @@ def run_team_over_dds(args) -> TeamResult:
                 'belief_timeout': args.belief_timeout,
                 'belief_wait': args.belief_wait,
                 'metadata_wait': args.metadata_wait,
+                'executor': args.executor,
                 'start_time_ns': t_start,
                 'ros_domain_id': team.env['ROS_DOMAIN_ID'],
             },

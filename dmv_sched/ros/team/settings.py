@@ -65,6 +65,7 @@ def runner_agent_parameters(
             'belief_wait': args.belief_wait,
             'metadata_wait': args.metadata_wait,
             'start_time_ns': t_start,
+            'executor': args.executor,
         }
     )
     return out
