@@ -56,7 +56,9 @@ stamp_file="$venv/.dmv_sched_setup_stamp"
 stamp="$( { echo "python $pyver"; \
   cat "$repo"/requirements/*.txt "$repo/scripts/setup.sh" "$repo/package.xml" "$repo/setup.py" \
       "$repo/setup.cfg" "$repo/msg_defs/package.xml" "$repo/msg_defs/CMakeLists.txt" \
-      "$repo"/msg_defs/msg/*.msg "$repo"/msg_defs/srv/*.srv; \
+      "$repo"/msg_defs/msg/*.msg "$repo"/msg_defs/srv/*.srv \
+      "$repo"/ros_compat/tf2_msgs/package.xml "$repo"/ros_compat/tf2_msgs/CMakeLists.txt \
+      "$repo"/ros_compat/tf2_msgs/msg/*.msg; \
   ls "$repo/config" "$repo/dmv_sched/models" "$repo/launch" 2>/dev/null || true; \
   if [ -f "$tools/install.sh" ]; then cat "$tools/install.sh"; ls "$tools/wheels"; fi; } | sha256sum | cut -d' ' -f1)"
 if [ "${DMV_SCHED_FORCE:-0}" != 1 ] && [ -f "$stamp_file" ] && [ "$(cat "$stamp_file")" = "$stamp" ]; then
@@ -106,13 +108,21 @@ import os, sys; os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 PTH
 
 # --- build both packages with colcon into the venv ------------------------------------
+# tf2_msgs (the agent publishes tf2_msgs/TFMessage on /tf) is not among the PyPI wheels:
+# where the venv has none, build ros_compat/tf2_msgs (its public definition) beside
+# msg_defs/, so the agent runs the code path of a full install, which has its own.
+extra_paths=()
+if ! "$vpy" -c 'import tf2_msgs.msg' 2>/dev/null || [ -f "$venv/share/tf2_msgs/.dmv_sched_compat" ]; then
+  extra_paths+=("$repo/ros_compat/tf2_msgs")
+  say "tf2_msgs is not installed (not among the PyPI wheels): building ros_compat/tf2_msgs (TFMessage)"
+fi
 say "building dmv_sched_interfaces and dmv_sched with colcon"
 (
   cd "$repo"
   export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv" PATH="$venv/bin:$PATH"
   export Python3_EXECUTABLE="$vpy"
   "$venv/bin/colcon" --log-base "$repo/log" build \
-    --base-paths "$repo" "$repo/msg_defs" \
+    --base-paths "$repo" "$repo/msg_defs" "${extra_paths[@]}" \
     --build-base "$repo/build" --install-base "$venv" --merge-install --symlink-install \
     --event-handlers console_direct- summary+ \
     --cmake-args -DPython3_EXECUTABLE="$vpy" -DBUILD_TESTING=OFF >&2
@@ -122,7 +132,8 @@ say "building dmv_sched_interfaces and dmv_sched with colcon"
 echo "$repo/build/dmv_sched" > "$site/dmv_sched_develop.pth"
 ln -sf ../lib/dmv_sched/dmv-sched "$venv/bin/dmv-sched"
 
-"$vpy" -c 'import dmv_sched_interfaces.msg, dmv_sched_interfaces.srv, dmv_sched' \
+if [ "${#extra_paths[@]}" -gt 0 ]; then touch "$venv/share/tf2_msgs/.dmv_sched_compat"; fi
+"$vpy" -c 'import dmv_sched_interfaces.msg, dmv_sched_interfaces.srv, tf2_msgs.msg, dmv_sched' \
   || die "the built packages do not import; see the colcon log under $repo/log/latest_build"
 
 # --- the real ros2 CLI and launch, for the tests (not a part of the product) -----------

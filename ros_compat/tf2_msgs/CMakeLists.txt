@@ -1,0 +1,17 @@
+# tf2_msgs/TFMessage only, built by scripts/setup.sh when the venv has no tf2_msgs
+# (it is not among the ROS 2 PyPI wheels). A full ROS 2 install has the real package;
+# the definition is the same, so the type hash and the wire format are the same.
+cmake_minimum_required(VERSION 3.8)
+project(tf2_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/TFMessage.msg"
+  DEPENDENCIES geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
