@@ -328,11 +328,12 @@ class AgentCore:
     def _reset_state(self, prior: Belief) -> None:
         self._belief = prior
         self._u = (0.0, 0.0)
+        self._noise = self.config.motion_noise  # noise of the held readout
         self._last_meta_ns: int | None = None
         self._started = prior.stamp_ns > 0
         # history: stamps and (belief, held readout) after each event, oldest first
         self._hist_t: deque[int] = deque()
-        self._hist: deque[tuple[Belief, tuple[float, float]]] = deque()
+        self._hist: deque[tuple[Belief, tuple[float, float], MotionNoise]] = deque()
         if self._started:
             self._remember()
 
@@ -360,10 +361,10 @@ class AgentCore:
     def _remember(self) -> None:
         t = self._belief.stamp_ns
         if self._hist_t and self._hist_t[-1] == t:
-            self._hist[-1] = (self._belief, self._u)
+            self._hist[-1] = (self._belief, self._u, self._noise)
         else:
             self._hist_t.append(t)
-            self._hist.append((self._belief, self._u))
+            self._hist.append((self._belief, self._u, self._noise))
         horizon = t - self.config.history_ns
         while len(self._hist_t) > 1 and self._hist_t[1] <= horizon:
             self._hist_t.popleft()
@@ -377,13 +378,16 @@ class AgentCore:
 
     def predict(self, t_ns: int) -> Belief:
         """The belief propagated to ``t_ns`` (>= its stamp) with the held readout; not stored."""
-        return propagate_to(
-            self._belief, self._u[0], self._u[1], int(t_ns), self.config.motion_noise
-        )
+        return propagate_to(self._belief, self._u[0], self._u[1], int(t_ns), self._noise)
 
     # -- events ------------------------------------------------------------------
-    def on_odometry(self, t_ns: int, v: float, w: float) -> Belief:
+    def on_odometry(
+        self, t_ns: int, v: float, w: float, noise: MotionNoise | None = None
+    ) -> Belief:
         """Propagate to ``t_ns`` with the held readout, then hold (v, w). Returns the belief.
+
+        ``noise`` is the readout's own noise (e.g. from a nav_msgs/Odometry twist
+        covariance); None: the configured motion model (``config.motion_noise``).
 
         Raises CoreError if ``t_ns`` is earlier than the belief (time went backwards):
         the caller decides whether that is a reset.
@@ -397,6 +401,7 @@ class AgentCore:
             if self._belief.stamp_ns - t_ns <= self.config.late_tolerance_ns:
                 # a readout that arrived after a later measurement step: hold it from now
                 self._u = (float(v), float(w))
+                self._noise = noise or self.config.motion_noise
                 self.counters['late_odometry'] += 1
                 return self._belief
             raise CoreError(
@@ -405,6 +410,7 @@ class AgentCore:
             )
         self._belief = self.predict(t_ns)
         self._u = (float(v), float(w))
+        self._noise = noise or self.config.motion_noise
         self._remember()
         self.counters['propagations'] += 1
         return self._belief
@@ -435,8 +441,8 @@ class AgentCore:
             if self._hist_t[0] == t_ns:
                 return self._hist[0][0]
             return None
-        b, (v, w) = self._hist[k]
-        return propagate_to(b, v, w, int(t_ns), self.config.motion_noise)
+        b, (v, w), noise = self._hist[k]
+        return propagate_to(b, v, w, int(t_ns), noise)
 
     def take_metadata(self) -> Metadata | None:
         """Metadata to broadcast after a propagation, or None if within the period of the last."""

@@ -43,6 +43,7 @@ from dmv_sched.core.belief import Belief
 from dmv_sched.core.errors import CoreError
 from dmv_sched.core.scheduling import Scheduler
 from dmv_sched.protocol.answering import Answer, AnswerView, ResultCode, answer
+from dmv_sched.protocol.health import CounterWindow, HealthInputs, Level, assess, rates
 from dmv_sched.protocol.idle import INPUT_IDLE
 from dmv_sched.protocol.mapwatch import MapWatch
 from dmv_sched.protocol.reorder import Clock, InputKind, ReorderBuffer
@@ -68,6 +69,13 @@ class RuntimeSettings:
         init_from_ground_truth: initialize at the first ground truth, else at the
             first input from ``initial_pose``.
         initial_pose: [x m, y m, yaw rad]; initial_covariance: its diagonal.
+        init_from_parameter: without ground truth, initialize from ``initial_pose`` at
+            the first input; False: wait for :meth:`AgentRuntime.set_pose` (initialpose).
+        window_s: the diagnostics window [s, wall] (:mod:`.health`).
+        odom_timeout_s: no odometry for this long is an ERROR [s, wall].
+        metadata_timeout_s: a teammate without metadata for this long is a WARN [s, wall].
+        odometry_topic, teammate_names: how diagnostics name the odometry input and each
+            teammate (id -> e.g. its namespace).
     """
 
     robot_id: int
@@ -87,6 +95,12 @@ class RuntimeSettings:
     init_from_ground_truth: bool
     initial_pose: tuple[float, float, float]
     initial_covariance: tuple[float, float, float]
+    init_from_parameter: bool = True
+    window_s: float = 10.0
+    odom_timeout_s: float = 2.0
+    metadata_timeout_s: float = 5.0
+    odometry_topic: str = 'odometry'
+    teammate_names: Mapping[int, str] = dataclasses.field(default_factory=dict)
 
 
 #: Most inputs held before the initializing ground truth (20000: the stream readers' depth)
@@ -186,10 +200,20 @@ class AgentRuntime:
         self.next_pose_ns: int | None = None
         self.latency_ms: dict[str, list[float]] = {'propagation': [], 'measurement_step': []}
         self.map_watch = MapWatch(core_config.use_landmarks)
+        # health (diagnostics over a recent window, stale inputs)
+        self.started = clock()
+        self.window = CounterWindow(s.window_s)
+        self.last_odometry: float | None = None
+        self.last_metadata: dict[int, float | None] = {j: None for j in s.team if j != s.robot_id}
+        self._said_uninitialized = False
+        self._uninitialized_since: float | None = None
 
     # -- inputs --------------------------------------------------------------------------
     def push(self, t_ns: int, kind: InputKind, payload: Any) -> None:
         """Queue an input (odometry (v, w), measurements, or a ground-truth pose x)."""
+        self.counters[f'input_{kind.name.lower()}'] += 1
+        if kind == InputKind.ODOMETRY:
+            self.last_odometry = self.clock()
         r = self.buffer.push(t_ns, kind, payload)
         if not r.queued:
             self.counters[r.reason] += 1
@@ -198,6 +222,12 @@ class AgentRuntime:
             self._time_jump(r.jumped_from, t_ns)
         if kind == InputKind.GROUND_TRUTH and t_ns >= self.settings.start_time_ns:
             self._init_input_seen = True
+        if self.core is None:  # inputs for longer than odom_timeout, nothing initializes
+            now = self.clock()
+            if self._uninitialized_since is None:
+                self._uninitialized_since = now
+            elif now - self._uninitialized_since > self.settings.odom_timeout_s:
+                self._say_uninitialized()
         if self.core is not None and r.late:
             n = self._count('late_inputs')
             if n:
@@ -239,6 +269,7 @@ class AgentRuntime:
             )
             return
         self.board.add(md)
+        self.last_metadata[md.agent_id] = self.clock()
         self.board_bytes[md.agent_id] = int(nbytes)
         self.counters['metadata_received'] += 1
         if self.deferred is not None and self._metadata_settled():
@@ -332,7 +363,7 @@ class AgentRuntime:
         if kind == InputKind.ODOMETRY:
             w0 = self.perf()
             try:
-                core.on_odometry(t, payload[0], payload[1])
+                core.on_odometry(t, *payload)  # (v, w) or (v, w, its MotionNoise)
             except CoreError as err:
                 self.reject('odometry_out_of_order', str(err))
                 return
@@ -353,9 +384,14 @@ class AgentRuntime:
         if s.init_from_ground_truth:
             if kind != InputKind.GROUND_TRUTH:
                 self.counters['skipped_before_ground_truth'] += 1
+                self._say_uninitialized()
                 return False
             x = payload
             source = 'ground truth'
+        elif not s.init_from_parameter:
+            self.counters['skipped_before_initial_pose'] += 1
+            self._say_uninitialized()
+            return False
         else:
             x = np.array(s.initial_pose, dtype=float)
             source = 'initial_pose'
@@ -370,6 +406,64 @@ class AgentRuntime:
         )
         self._after_event(propagated=True)
         return True
+
+    def waiting_for(self) -> str:
+        """What initializes this agent, in words (for the log and diagnostics)."""
+        s = self.settings
+        sources = ['a pose on initialpose or set_pose (rviz2: 2D Pose Estimate)']
+        if s.init_from_ground_truth:
+            sources.insert(0, 'the first ground_truth message')
+        return ' or '.join(sources)
+
+    def _say_uninitialized(self) -> None:
+        """Once: inputs arrive, but nothing has initialized the estimator yet."""
+        if self._said_uninitialized:
+            return
+        self._said_uninitialized = True
+        self.out.log(
+            True,
+            f'robot {self.settings.robot_id}: inputs are arriving but the estimator is not '
+            f'initialized; waiting for {self.waiting_for()} (or set '
+            'init_from_ground_truth:=false init_from_parameter:=true initial_pose:=[x,y,yaw])',
+        )
+
+    def set_pose(self, x: np.ndarray, P: np.ndarray, t_ns: int, source: str) -> None:
+        """(Re-)initialize at pose ``x`` with covariance ``P`` (3x3, validated by the caller).
+
+        Applied at ``max(t_ns, the estimator's time, the inputs processed)``: the
+        estimator does not rewind, so a pose stamped in the past (or 0, as a hand-made
+        message may be) holds from now on. A measurement step in progress is given up
+        (its teammates' answers would update a belief that no longer exists).
+        """
+        t = max(int(t_ns), self.buffer.processed_ns)
+        if self.core is not None:
+            t = max(t, self.core.stamp_ns)
+        prior = Belief(np.asarray(x, dtype=float), np.asarray(P, dtype=float), int(t))
+        if self.step is not None or self.deferred is not None:
+            self.counters['steps_abandoned_for_initial_pose'] += 1
+            self.requests.clear()
+            self.step = None
+            self.deferred = None
+        while self.buffer.waiting_before(t):  # inputs before the pose: superseded by it
+            self.buffer.pop_due(flush=True)
+            self.counters['skipped_before_initial_pose'] += 1
+        self._init_input_seen = True  # no ground truth to wait for any more
+        if self.core is None:
+            self.core = AgentCore(self.core_config, prior)
+        else:
+            self.core.reset(prior, 'initial_pose')
+        self.next_pose_ns = None
+        self.counters['initializations'] += 1
+        self.counters['initial_poses'] += 1
+        self.out.ground_truth_wanted(False)
+        self.out.log(
+            False,
+            f'robot {self.settings.robot_id}: pose set from {source} at {t * 1e-9:.3f} s: '
+            f'x={prior.x.round(4).tolist()}, P diag={np.diag(prior.P).round(6).tolist()}',
+        )
+        if t > 0:
+            self._after_event(propagated=True)
+        self._drain(flush=False)
 
     def _time_jump(self, newest: int, t_ns: int) -> None:
         """Time went backwards (bag restarted or looped): reset cleanly and say so."""
@@ -562,22 +656,48 @@ class AgentRuntime:
             out[f'scheduler_{k}'] = int(v)
         return out
 
-    def status(self) -> tuple[bool, str, dict[str, str]]:
-        """(ok, message, values) of the diagnostics: counters, latencies and state."""
+    def status(self) -> tuple[Level, str, dict[str, str]]:
+        """(level, message, values) of the diagnostics (:func:`~.health.assess`).
+
+        The level judges the last ``window_s`` (rejections, timeouts) and the inputs'
+        ages (odometry, each teammate's metadata); the values hold the lifetime
+        counters, the window's rates [1/s] and counts, latencies and state.
+        """
+        s = self.settings
+        now = self.clock()
         counters = self.all_counters()
-        rejected = sum(v for k, v in counters.items() if 'rejected' in k)
-        timeouts = counters.get('belief_timeouts', 0)
-        if self.core is None:
-            ok, message = False, 'waiting for initialization'
-        elif timeouts or rejected:
-            ok, message = False, f'{timeouts} timeouts, {rejected} rejected'
-        else:
-            ok, message = True, 'localizing'
+        recent, span = self.window.recent(now, counters)
+        self.window.sample(now, counters)
+        level, message = assess(
+            HealthInputs(
+                now=now,
+                started=self.started,
+                initialized=self.core is not None,
+                waiting_for=self.waiting_for(),
+                last_odometry=self.last_odometry,
+                odometry_topic=s.odometry_topic,
+                last_metadata=self.last_metadata,
+                teammate_names=s.teammate_names,
+                recent=recent,
+                window_s=s.window_s,
+                odom_timeout_s=s.odom_timeout_s,
+                metadata_timeout_s=s.metadata_timeout_s,
+            )
+        )
         if self.map_watch.missing:
-            ok, message = False, f'{message}; no landmark map (use_landmarks is set)'
+            level = max(level, Level.WARN)
+            no_map = 'no landmark map (use_landmarks is set)'
+            message = f'{message}; {no_map}'
         values = {k: str(v) for k, v in sorted(counters.items())}
         if self.map_watch.wanted:
             values['landmark_map'] = 'received' if self.map_watch.arrived else 'missing'
+        keys = ('input_odometry', 'input_measurements', 'metadata_received', 'measurement_steps')
+        for k, v in rates(recent, span, keys).items():
+            values[f'recent_{k}_per_s'] = f'{v:.3f}'
+        values['recent_window_s'] = f'{span:.1f}'
+        values['recent_rejected'] = str(sum(v for k, v in recent.items() if 'rejected' in k))
+        if self.last_odometry is not None:
+            values['odometry_age_s'] = f'{now - self.last_odometry:.2f}'
         for key, lat in self.latency_summary().items():
             values[f'{key}_latency_p50_ms'] = f'{lat["p50"]:.4f}'
             values[f'{key}_latency_p99_ms'] = f'{lat["p99"]:.4f}'
@@ -585,4 +705,4 @@ class AgentRuntime:
             values['trace'] = f'{self.core.belief.trace:.6g}'
             values['stamp_s'] = f'{self.core.stamp_ns * 1e-9:.3f}'
         values['teammates_with_metadata'] = str(len(self.board))
-        return ok, message, values
+        return level, message, values

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from dmv_sched.core.agent import (
     AgentConfig,
@@ -15,6 +16,7 @@ from dmv_sched.core.agent import (
 from dmv_sched.core.belief import Belief
 from dmv_sched.core.scheduling import MetadataHeuristic
 from dmv_sched.protocol.answering import ResultCode
+from dmv_sched.protocol.health import Level
 from dmv_sched.protocol.reorder import InputKind
 from dmv_sched.protocol.runtime import AgentRuntime, RuntimeSettings
 
@@ -179,14 +181,14 @@ def test_landmark_aided_agent_without_a_map_says_so_once_and_in_diagnostics(cloc
         rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
     said = [t for t in ports.logs if 'no landmark map has arrived' in t]
     assert len(said) == 1 and 'after 5.0 s of input' in said[0]
-    ok, message, values = rt.status()
-    assert not ok and message == 'localizing; no landmark map (use_landmarks is set)'
+    level, message, values = rt.status()
+    assert level == Level.WARN and message == 'localizing; no landmark map (use_landmarks is set)'
     assert values['landmark_map'] == 'missing'
     # the map arrives: OK again, nothing more said
     rt.set_landmarks({6: MapPoint(np.array([1.0, 2.0]), np.diag([1e-4, 1e-4]))})
     rt.push(T0 + 81 * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
-    ok, message, values = rt.status()
-    assert ok and message == 'localizing' and values['landmark_map'] == 'received'
+    level, message, values = rt.status()
+    assert level == Level.OK and message == 'localizing' and values['landmark_map'] == 'received'
     assert len([t for t in ports.logs if 'no landmark map' in t]) == 1
 
 
@@ -195,7 +197,7 @@ def test_the_map_warning_waits_five_seconds_of_input(clock):
     rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
     for k in range(50):  # 4.9 s: not yet
         rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
-    assert rt.status()[0] and not any('landmark map' in t for t in ports.logs)
+    assert rt.status()[0] == Level.OK and not any('landmark map' in t for t in ports.logs)
     assert rt.status()[2]['landmark_map'] == 'missing'
 
 
@@ -307,3 +309,113 @@ def test_a_running_teammate_that_stays_silent_costs_metadata_wait_per_step(clock
     step_at(rt, T0 + 1 * S)
     assert rt.step is not None and rt.step.report.candidates == [2, 3]
     assert rt.counters['metadata_wait_timeouts'] == 1
+
+
+def live_runtime(clock, **changes):
+    """Robot 1 of (1, 2, 3) with no ground truth and no initial_pose parameter (a live robot)."""
+    import dataclasses
+
+    base, _ = runtime(clock)
+    settings = dataclasses.replace(
+        base.settings,
+        init_from_ground_truth=False,
+        init_from_parameter=False,
+        odometry_topic='/fleet/tb3_0/odom',
+        teammate_names={2: '/fleet/tb3_1', 3: '/fleet/tb3_2'},
+        **changes,
+    )
+    ports = Ports()
+    rt = AgentRuntime(settings, base.core_config, MetadataHeuristic(), ports, ports, clock=clock)
+    return rt, ports
+
+
+def test_without_an_initialization_source_the_agent_says_so_once(clock):
+    rt, ports = live_runtime(clock)
+    for k in range(50):
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    assert rt.core is None
+    said = [m for m in ports.logs if 'not initialized' in m]
+    assert len(said) == 1
+    assert said[0].startswith(
+        'robot 1: inputs are arriving but the estimator is not initialized; waiting for a pose '
+        'on initialpose or set_pose (rviz2: 2D Pose Estimate)'
+    )
+    assert rt.counters['skipped_before_initial_pose'] == 49  # the last waits for the window
+    level, message, _ = rt.status()
+    assert (int(level), message) == (
+        1,
+        'not initialized: waiting for a pose on initialpose or set_pose (rviz2: 2D Pose Estimate)',
+    )
+
+
+def test_set_pose_initializes_and_reinitializes_without_rewinding(clock):
+    rt, ports = live_runtime(clock)
+    P = np.diag([0.04, 0.04, 0.01])
+    rt.set_pose(np.array([1.0, 2.0, 0.5]), P, T0, 'initialpose')
+    assert rt.core.stamp_ns == T0 and rt.counters['initial_poses'] == 1
+    assert np.allclose(rt.core.belief.x, [1.0, 2.0, 0.5]) and np.allclose(rt.core.belief.P, P)
+    for k in range(1, 11):
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (1.0, 0.0))
+    t_now = rt.core.stamp_ns
+    assert t_now == T0 + 900 * MS  # the last odometry waits for the reorder window
+    # a pose stamped in the past (or 0) holds from the estimator's time on
+    rt.set_pose(np.array([5.0, 5.0, 0.0]), P, 0, 'set_pose')
+    assert rt.core.stamp_ns == t_now
+    assert np.allclose(rt.core.belief.x, [5.0, 5.0, 0.0])
+    assert rt.counters['initializations'] == 2
+    assert rt.core.counters['reset_initial_pose'] == 1
+    assert any('pose set from set_pose at 100.900 s' in m for m in ports.logs)
+
+
+def test_odometry_with_its_own_noise_propagates_with_it(clock):
+    from dmv_sched.core.motion import MotionNoise
+
+    rt, _ = live_runtime(clock)
+    P = np.diag([0.01, 0.01, 0.01])
+    rt.set_pose(np.zeros(3), P, T0, 'initialpose')
+    noise = MotionNoise(alpha_v=0.0, sigma_w=0.1, sigma_v_min=0.2)
+    rt.push(T0, InputKind.ODOMETRY, (1.0, 0.0, noise))
+    rt.push(T0 + S, InputKind.ODOMETRY, (1.0, 0.0, noise))
+    rt.push(T0 + 2 * S, InputKind.ODOMETRY, (1.0, 0.0, noise))
+    b = rt.core.belief
+    assert b.stamp_ns == T0 + S
+    # 1 s with sigma_v 0.2, sigma_w 0.1 at yaw 0: Pxx += 0.04, Pyy += v^2 P_yaw-ish terms
+    assert b.P[0, 0] == pytest.approx(0.01 + 0.04)
+    assert b.P[2, 2] == pytest.approx(0.01 + 0.01)
+
+
+def test_diagnostics_judge_the_recent_window_and_stale_odometry(clock):
+    rt, _ = live_runtime(clock, window_s=5.0, odom_timeout_s=1.0, metadata_timeout_s=100.0)
+    rt.set_pose(np.zeros(3), np.diag([0.01, 0.01, 0.01]), T0, 'initialpose')
+    rt.reject('bad_odometry', 'odometry v=nan')
+    level, message, values = rt.status()
+    assert (int(level), message) == (1, '1 rejected in the last 5 s (rejected_bad_odometry 1)')
+    for k in range(60):  # 6 s at 10 Hz, status every second
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+        clock.advance(0.1)
+        if k % 10 == 9:
+            level, message, values = rt.status()
+    assert (int(level), message) == (0, 'localizing')  # the rejection left the window
+    assert values['rejected_bad_odometry'] == '1'  # the lifetime count stays beside it
+    assert float(values['recent_input_odometry_per_s']) == pytest.approx(10.0)
+    clock.advance(1.5)  # odometry stopped
+    level, message, _ = rt.status()
+    assert int(level) == 2
+    assert message.startswith('no odometry on /fleet/tb3_0/odom for 1.6 s')
+
+
+def test_initial_pose_without_ground_truth_releases_the_held_inputs(clock):
+    # init_from_ground_truth (the default) and no ground truth: inputs are held, the agent
+    # says so after odom_timeout of input, and a pose on initialpose starts it
+    rt, ports = runtime(clock)
+    for k in range(30):
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+        clock.advance(0.1)
+    said = [m for m in ports.logs if 'not initialized' in m]
+    assert len(said) == 1 and 'waiting for the first ground_truth message or a pose on' in said[0]
+    rt.set_pose(np.zeros(3), np.diag([0.01, 0.01, 0.01]), T0 + 1500 * MS, 'initialpose')
+    assert rt.counters['skipped_before_initial_pose'] == 15  # before the pose: superseded
+    for k in range(30, 40):
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    assert rt.core.stamp_ns == T0 + 3800 * MS
+    assert rt.core.counters['propagations'] >= 20
