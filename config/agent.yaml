@@ -4,10 +4,12 @@
 # Units SI (m, s, rad), frames REP-105 (map). '/**' applies to every agent.
 /**:
   ros__parameters:
-    # Id of this robot (1-based, as in UTIAS). 0: take N from the node namespace /robotN.
+    # Id of this robot (1-based, as in UTIAS). 0: the id whose entry of team_namespaces is this node's namespace (with the default naming, N of /robotN).
     robot_id: 0
     # Robot ids of the team; metadata and beliefs from other ids are rejected.
     team: [1, 2, 3, 4, 5]
+    # Namespace of each robot of team, in the order of team (this robot included), e.g. ["/fleet/tb3_0", "/fleet/tb3_1"]; a teammate's trace and get_belief are found under its namespace. Relative entries are relative to the team's namespace (this node's namespace without its last part). [""]: robotN next to this robot (/robot1, /robot2, ...).
+    team_namespaces: [""]
     # Measurement scheduler: dnn, sg, local_exact, metadata, random, optimal, all, none.
     scheduler: "dnn"
     # Budget q: teammate measurements processed per measurement step (>= 1).
@@ -72,8 +74,26 @@
     pose_rate: 10.0
     # Seed of the random scheduler (combined with robot_id).
     random_seed: 0
-    # World frame of the published pose (REP-105).
-    frame_id: "map"
+    # World frame of every output (pose, odometry, trace, schedule, the TF parent; REP-105), shared by the team: never prefixed.
+    map_frame: "map"
+    # The robot's odometry frame (REP-105), after frame_prefix: with publish_tf the agent publishes map -> odom_frame once an odom_frame -> base_frame chain is on /tf, else map -> base_frame.
+    odom_frame: "odom"
+    # The robot's body frame (REP-105), after frame_prefix: child_frame_id of odometry.
+    base_frame: "base_link"
+    # Prefix of odom_frame and base_frame, e.g. "tb3_0/" (several robots on one /tf). "auto": the last part of the node namespace and "/" (/fleet/tb3_0 -> "tb3_0/", none in the root namespace); "": no prefix.
+    frame_prefix: "auto"
+    # Publish the estimate on /tf (tf2_msgs/TFMessage): map -> odom when the robot publishes odom -> base on /tf (REP-105), else map -> base.
+    publish_tf: true
+    # For nav_msgs/Odometry on odom: use the twist covariance of each message (v variance at [0], w at [35] of the 6x6) as the motion noise instead of the model (alpha_v, sigma_v_min, sigma_w). A zero or invalid covariance falls back to the model (counted).
+    use_odometry_covariance: false
+    # Unless init_from_ground_truth: initialize from initial_pose at the first input. false: wait for a pose on initialpose or set_pose (live robots).
+    init_from_parameter: true
+    # No odometry for this long [s, wall] is an ERROR in /diagnostics.
+    odom_timeout: 2.0
+    # A teammate without metadata for this long [s, wall] is a WARN in /diagnostics.
+    metadata_timeout: 5.0
+    # Rates, rejections and timeouts in /diagnostics are counted over the last this many seconds [s, wall] (lifetime totals are kept beside them).
+    diagnostics_window: 10.0
     # Period of /diagnostics status [s].
     diagnostics_period: 1.0
     # Executor serving the node's callbacks: single_threaded (rclpy SingleThreadedExecutor, the default) or events (rclpy.experimental.EventsExecutor: less CPU per message).

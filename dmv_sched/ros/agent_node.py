@@ -2,21 +2,25 @@
 
 Wiring only: subscriptions, publishers, the GetBelief service and clients, timers and
 message conversion around :class:`dmv_sched.protocol.runtime.AgentRuntime` (reorder
-buffer, belief-request machine, answering rules) and
+buffer, belief-request machine, answering rules, health) and
 :class:`dmv_sched.core.agent.AgentCore` (the same code the offline engine runs). Per
-robot, in namespace ``/robotN``:
+robot, in its namespace (``/robotN``, or any listed in ``team_namespaces``):
 
-subscriptions
-    ``odom_input`` (geometry_msgs/TwistStamped: v = twist.linear.x [m/s],
-    w = twist.angular.z [rad/s]), ``measurements``
+subscriptions (each accepts QoS overrides: ``qos_overrides./<topic>.subscription.*``)
+    ``odom`` (nav_msgs/Odometry: v = twist.linear.x [m/s], w = twist.angular.z
+    [rad/s], their variances with use_odometry_covariance) and ``odom_input``
+    (geometry_msgs/TwistStamped, replays), ``measurements``
     (dmv_sched_interfaces/RelativeMeasurementArray), ``ground_truth``
     (geometry_msgs/PoseStamped; only to initialize when init_from_ground_truth),
-    ``/landmarks`` (sensor_msgs/PointCloud2), and every teammate's ``/robotJ/trace``
-    (dmv_sched_interfaces/TraceMetadata).
+    ``initialpose`` and ``set_pose`` (geometry_msgs/PoseWithCovarianceStamped:
+    (re-)initialize), ``/landmarks`` (sensor_msgs/PointCloud2), every teammate's
+    ``<its namespace>/trace`` (dmv_sched_interfaces/TraceMetadata), and with publish_tf
+    ``/tf`` and ``/tf_static`` (the robot's odom -> base chain).
 publications
     ``trace`` (TraceMetadata), ``pose`` (geometry_msgs/PoseWithCovarianceStamped,
-    frame ``map``), ``schedule`` (dmv_sched_interfaces/ScheduleDecision),
-    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
+    map_frame), ``odometry`` (nav_msgs/Odometry, map_frame -> base_frame),
+    ``schedule`` (dmv_sched_interfaces/ScheduleDecision), ``/tf`` (map -> odom or
+    map -> base), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 service
     ``get_belief`` (dmv_sched_interfaces/GetBelief); clients of every teammate's
     ``get_belief`` (``call_async``, so the executor keeps serving teammates meanwhile).
@@ -30,20 +34,26 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformStamped, TwistStamped
+from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
+from tf2_msgs.msg import TFMessage
 
 from dmv_sched.core.agent import Metadata, landmark_map
 from dmv_sched.core.belief import Belief
+from dmv_sched.core.motion import MotionNoise
 from dmv_sched.errors import DmvSchedError
 from dmv_sched.protocol.answering import ResultCode
+from dmv_sched.protocol.frames import FrameTree, Planar, map_transform
 from dmv_sched.protocol.reorder import InputKind
 from dmv_sched.protocol.runtime import AgentRuntime, StepCost
 from dmv_sched.ros import convert
@@ -51,7 +61,15 @@ from dmv_sched.ros.agent_settings import agent_scheduler, agent_settings
 from dmv_sched.ros.declare import StartupParameterNode
 from dmv_sched.ros.lifecycle import rss_mb, run_executable
 from dmv_sched.ros.params import AGENT_PARAMS
-from dmv_sched.ros.qos import LATCHED_QOS, METADATA_QOS, OUTPUT_QOS, STREAM_QOS
+from dmv_sched.ros.qos import (
+    LATCHED_QOS,
+    METADATA_QOS,
+    OUTPUT_QOS,
+    POSE_INPUT_QOS,
+    STREAM_QOS,
+    TF_QOS,
+    TF_STATIC_QOS,
+)
 from dmv_sched_interfaces.msg import RelativeMeasurementArray, ScheduleDecision, TraceMetadata
 from dmv_sched_interfaces.srv import GetBelief
 
@@ -61,6 +79,11 @@ SUMMARY = (
 )
 
 INPUT_QOS = STREAM_QOS
+steady_now = time.monotonic
+#: every subscription takes QoS overrides from parameters (REP-2003: a live robot's
+#: best-effort sensor topics connect with
+#: -p qos_overrides./ns/odom.subscription.reliability:=best_effort)
+OVERRIDES = QoSOverridingOptions.with_default_policies()
 
 
 class AgentNode(StartupParameterNode):
@@ -86,20 +109,40 @@ class AgentNode(StartupParameterNode):
         )
 
     def _setup_interfaces(self) -> None:
-        sub = self.create_subscription
+        def sub(msg_type, topic, callback, qos):
+            return self.create_subscription(
+                msg_type, topic, callback, qos, qos_overriding_options=OVERRIDES
+            )
+
+        cfg = self.cfg
         sub(TwistStamped, 'odom_input', self.on_odom, INPUT_QOS)
+        sub(Odometry, 'odom', self.on_odometry_msg, INPUT_QOS)
         sub(RelativeMeasurementArray, 'measurements', self.on_meas, INPUT_QOS)
+        sub(PoseWithCovarianceStamped, 'initialpose', self.on_initial_pose, POSE_INPUT_QOS)
+        sub(PoseWithCovarianceStamped, 'set_pose', self.on_initial_pose, POSE_INPUT_QOS)
         self.gt_sub = None
         self.ground_truth_wanted(self.settings.init_from_ground_truth)
         # every agent reads the map (one latched message), so landmark measurements are
         # told apart from unknown targets; only use_landmarks agents fuse them
-        # the team's namespace: ours without /robotN (a namespace a parent launch pushed)
+        # the team's namespace: ours without its last part (a namespace a launch pushed)
         team_ns = self.get_namespace().rstrip('/').rpartition('/')[0]
         sub(PointCloud2, f'{team_ns}/landmarks', self.on_landmarks, LATCHED_QOS)
+        ns = cfg.namespaces  # robot id -> namespace (team_namespaces resolved)
         self.meta_subs = {
-            j: sub(TraceMetadata, f'{team_ns}/robot{j}/trace', self.on_metadata, METADATA_QOS)
+            j: sub(
+                TraceMetadata, f'{ns[j]}/trace', lambda m, j=j: self.on_metadata(m, j), METADATA_QOS
+            )
             for j in self.teammates
         }
+        # the last odometry (for the odometry output's twist) and the robot's frames
+        self.last_twist = (0.0, 0.0, (0.0, 0.0))
+        self.frames = FrameTree()
+        self.tf_pub = None
+        if cfg.publish_tf:
+            self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
+            sub(TFMessage, '/tf', self.on_tf, TF_QOS)
+            sub(TFMessage, '/tf_static', self.on_tf, TF_STATIC_QOS)
+        self.odometry_pub = self.create_publisher(Odometry, 'odometry', OUTPUT_QOS)
         self.trace_pub = self.create_publisher(TraceMetadata, 'trace', METADATA_QOS)
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', OUTPUT_QOS)
         self.sched_pub = self.create_publisher(ScheduleDecision, 'schedule', OUTPUT_QOS)
@@ -109,22 +152,78 @@ class AgentNode(StartupParameterNode):
         self.create_service(GetBelief, 'get_belief', self.on_get_belief)
         group = MutuallyExclusiveCallbackGroup()
         self.clients_ = {
-            j: self.create_client(GetBelief, f'{team_ns}/robot{j}/get_belief', callback_group=group)
+            j: self.create_client(GetBelief, f'{ns[j]}/get_belief', callback_group=group)
             for j in self.teammates
         }
         self.team_ready = False
+        self.started = steady_now()
+        self.missing_said: set[int] = set()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.02, self.on_tick, clock=steady)
         self.create_timer(self.diagnostics_period, self.publish_diagnostics, clock=steady)
 
     # -- subscriptions -> runtime --------------------------------------------------------
     def on_odom(self, msg: TwistStamped) -> None:
-        """Odometry readout (v, w)."""
+        """Odometry readout (v, w) of a replay (TwistStamped): the motion model's noise."""
         v, w = float(msg.twist.linear.x), float(msg.twist.angular.z)
         if not (math.isfinite(v) and math.isfinite(w)):
             self.runtime.reject('bad_odometry', f'odometry v={v!r} w={w!r} is not finite')
             return
+        self.last_twist = (v, w, None)
         self.runtime.push(convert.stamp_ns(msg.header.stamp), InputKind.ODOMETRY, (v, w))
+
+    def on_odometry_msg(self, msg: Odometry) -> None:
+        """nav_msgs/Odometry: its twist, with its covariance when use_odometry_covariance."""
+        use_cov = self.cfg.use_odometry_covariance
+        try:
+            v, w, var = convert.odometry_twist(msg, use_cov)
+        except convert.Rejected as err:
+            self.runtime.reject(err.reason, str(err))
+            return
+        payload: tuple = (v, w)
+        if var is not None:
+            sv, sw = math.sqrt(var[0]), math.sqrt(var[1])
+            payload = (v, w, MotionNoise(alpha_v=0.0, sigma_w=sw, sigma_v_min=sv))
+        elif use_cov:
+            counters = self.runtime.counters
+            counters['odometry_covariance_fallback'] += 1  # zero or invalid
+            n = counters['odometry_covariance_fallback']
+            if n == 1:
+                self.get_logger().warning(
+                    f'odometry on {self.odom_topic}: twist covariance '
+                    f'[0]={msg.twist.covariance[0]!r}, [35]={msg.twist.covariance[35]!r} is '
+                    f'zero or invalid; the motion model (alpha_v, sigma_w) is used (#{n})'
+                )
+        self.last_twist = (v, w, var)
+        self.runtime.push(convert.stamp_ns(msg.header.stamp), InputKind.ODOMETRY, payload)
+
+    def on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        """Initialpose / set_pose: (re-)initialize the estimator; a bad pose is rejected."""
+        try:
+            x, P, t = convert.initial_pose_from_msg(
+                msg, self.cfg.frame_id, self.settings.initial_covariance
+            )
+        except convert.Rejected as err:
+            self.runtime.reject(err.reason, f'robot {self.robot_id}: {err}')
+            return
+        self.runtime.set_pose(x, P, t, 'initialpose/set_pose')
+
+    def on_tf(self, msg: TFMessage) -> None:
+        """/tf, /tf_static: keep the transforms of the robot's own frames (not map's)."""
+        for tf in msg.transforms:
+            parent = tf.header.frame_id.lstrip('/')
+            if parent == self.cfg.frame_id:
+                continue  # ours and the teammates' (map -> *)
+            r, q = tf.transform.translation, tf.transform.rotation
+            yaw = convert.quaternion_to_yaw(q.x, q.y, q.z, q.w)
+            if not all(math.isfinite(v) for v in (r.x, r.y, yaw)):
+                continue
+            self.frames.add(
+                parent,
+                tf.child_frame_id.lstrip('/'),
+                Planar(float(r.x), float(r.y), yaw),
+                convert.stamp_ns(tf.header.stamp),
+            )
 
     def on_meas(self, msg: RelativeMeasurementArray) -> None:
         """A group of relative measurements."""
@@ -139,6 +238,11 @@ class AgentNode(StartupParameterNode):
             self.runtime.counters[f'rejected_{reason}'] += n
         if meas:
             self.runtime.push(t, InputKind.MEASUREMENTS, meas)
+
+    @property
+    def odom_topic(self) -> str:
+        """The resolved odom topic (for messages)."""
+        return self.resolve_topic_name('odom')
 
     def _noise_for(self, target_id: int) -> np.ndarray:
         """R of a measurement of ``target_id``: teammate or landmark noise."""
@@ -165,12 +269,19 @@ class AgentNode(StartupParameterNode):
             return
         self.runtime.set_landmarks(landmark_map(lms))
 
-    def on_metadata(self, msg: TraceMetadata) -> None:
-        """A teammate's metadata, validated."""
+    def on_metadata(self, msg: TraceMetadata, j: int) -> None:
+        """Metadata on teammate j's trace topic, validated (its id must be j)."""
         try:
             md = convert.metadata_from_msg(msg, self.team, self.robot_id, self.settings.variant)
         except convert.Rejected as err:
             self.runtime.reject(err.reason, str(err))
+            return
+        if md.agent_id != j:
+            self.runtime.reject(
+                'metadata_wrong_sender',
+                f'metadata of id {md.agent_id} on {self.cfg.namespaces[j]}/trace, the topic '
+                f'of robot {j}; check robot_id and team_namespaces of that agent',
+            )
             return
         self.runtime.on_metadata(md, len(serialize_message(msg)))
 
@@ -181,7 +292,34 @@ class AgentNode(StartupParameterNode):
             self.get_logger().info(f'all {len(self.teammates)} teammates discovered')
             self.ready_pub.publish(Bool(data=True))  # the player starts the replay after all
             print('TEAM_READY', flush=True)
+        elif not self.team_ready:
+            self._say_missing_teammates()
         self.runtime.tick()
+
+    def _say_missing_teammates(self) -> None:
+        """Once per teammate not found after metadata_timeout: where it was looked for."""
+        if steady_now() - self.started < self.settings.metadata_timeout_s:
+            return
+        for j in self.teammates:
+            if j in self.missing_said:
+                continue
+            ns = self.cfg.namespaces[j]
+            missing = [
+                what
+                for what, there in (
+                    (f'{ns}/get_belief (service)', self.clients_[j].service_is_ready()),
+                    (f'{ns}/trace (publisher)', self.meta_subs[j].get_publisher_count() > 0),
+                )
+                if not there
+            ]
+            if missing:
+                self.missing_said.add(j)
+                self.runtime.counters['teammates_not_found'] += 1
+                self.get_logger().warning(
+                    f'teammate robot {j} not found after {self.settings.metadata_timeout_s:g} s: '
+                    f'nothing at {" and ".join(missing)}; check that its agent runs and '
+                    'team_namespaces (or the /robotN naming) names it'
+                )
 
     def _teammates_discovered(self) -> bool:
         """Every teammate's get_belief server and trace publisher is matched, both ways."""
@@ -240,12 +378,37 @@ class AgentNode(StartupParameterNode):
         self.trace_pub.publish(msg)
 
     def publish_pose(self, belief: Belief) -> None:
-        """The estimate on pose."""
+        """The estimate on pose, odometry and /tf."""
+        cfg = self.cfg
         out = PoseWithCovarianceStamped()
-        out.header.frame_id = self.cfg.frame_id
+        out.header.frame_id = cfg.frame_id
         convert.set_stamp(out.header.stamp, belief.stamp_ns)
         convert.fill_pose_with_covariance(out.pose, belief)
         self.pose_pub.publish(out)
+        odom = Odometry()
+        odom.header = out.header
+        odom.child_frame_id = cfg.base_frame
+        v, w, var = self.last_twist
+        if var is None:  # the motion model's noise of that readout
+            sv, sw = self.cfg.core.motion_noise.sigmas(v, w)
+            var = (sv * sv, sw * sw)
+        convert.fill_odometry(odom, belief, v, w, var)
+        self.odometry_pub.publish(odom)
+        if self.tf_pub is not None:
+            self._publish_tf(belief, out.header)
+
+    def _publish_tf(self, belief: Belief, header) -> None:
+        """Map -> odom when the robot's odom -> base chain is known (REP-105), else map -> base."""
+        cfg = self.cfg
+        est = Planar(float(belief.x[0]), float(belief.x[1]), float(belief.x[2]))
+        via_odom, tf = map_transform(est, self.frames.chain(cfg.odom_frame, cfg.base_frame))
+        t = TransformStamped()
+        t.header = header
+        t.child_frame_id = cfg.odom_frame if via_odom else cfg.base_frame
+        t.transform.translation.x, t.transform.translation.y = tf.x, tf.y
+        r = t.transform.rotation
+        r.x, r.y, r.z, r.w = convert.yaw_to_quaternion(tf.yaw)
+        self.tf_pub.publish(TFMessage(transforms=[t]))
 
     def publish_decision(self, report, cost: StepCost) -> None:
         """One step's decision on schedule."""
@@ -285,9 +448,9 @@ class AgentNode(StartupParameterNode):
 
     def publish_diagnostics(self) -> None:
         """Counters, latencies and state on /diagnostics."""
-        ok, message, values = self.runtime.status()
+        level, message, values = self.runtime.status()
         st = DiagnosticStatus(
-            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN,
+            level=bytes([int(level)]),
             name=f'dmv_sched agent robot{self.robot_id}',
             message=message,
             hardware_id=f'robot{self.robot_id}',

@@ -40,7 +40,11 @@ class AgentSettings:
         core: the estimator's configuration (landmarks come later, from /landmarks).
         R_robot, R_landmark: 2x2 measurement noise of teammate / landmark sightings
             [m^2, rad^2] (unless a message carries its own).
-        frame_id: world frame of the outputs; use_message_covariance: as the parameter.
+        frame_id: world frame of the outputs (map_frame); use_message_covariance: as
+            the parameter.
+        odom_frame, base_frame: the robot's frames (frame_prefix applied).
+        namespaces: robot id -> absolute namespace (this robot and its teammates).
+        publish_tf, use_odometry_covariance: as the parameters.
     """
 
     runtime: RuntimeSettings
@@ -50,6 +54,11 @@ class AgentSettings:
     frame_id: str
     use_message_covariance: bool
     params: AgentParams | None = None
+    odom_frame: str = 'odom'
+    base_frame: str = 'base_link'
+    namespaces: Mapping[int, str] = dataclasses.field(default_factory=dict)
+    publish_tf: bool = True
+    use_odometry_covariance: bool = False
 
     @property
     def teammates(self) -> tuple[int, ...]:
@@ -86,15 +95,26 @@ def agent_settings(p: Mapping[str, Any], namespace: str, node: str) -> AgentSett
         init_from_ground_truth=bool(v['init_from_ground_truth']),
         initial_pose=tuple(float(x) for x in v['initial_pose']),
         initial_covariance=tuple(float(x) for x in v['initial_covariance']),
+        init_from_parameter=bool(v['init_from_parameter']),
+        window_s=float(v['diagnostics_window']),
+        odom_timeout_s=float(v['odom_timeout']),
+        metadata_timeout_s=float(v['metadata_timeout']),
+        odometry_topic=f'{params.namespaces[params.robot_id]}/odom(_input)',
+        teammate_names={j: ns for j, ns in params.namespaces.items() if j != params.robot_id},
     )
     return AgentSettings(
         runtime=runtime,
         core=params.agent_config(),
         R_robot=params.R_robot,
         R_landmark=params.R_landmark,
-        frame_id=str(v['frame_id']),
+        frame_id=params.map_frame,
         use_message_covariance=bool(v['use_message_covariance']),
         params=params,
+        odom_frame=params.odom_frame,
+        base_frame=params.base_frame,
+        namespaces=dict(params.namespaces),
+        publish_tf=bool(v['publish_tf']),
+        use_odometry_covariance=bool(v['use_odometry_covariance']),
     )
 
 

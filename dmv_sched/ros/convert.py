@@ -8,7 +8,10 @@ field and value. Nodes count and log rejections; they never crash on them.
 Frames and units (REP-103/105): poses in ``map``, metres and radians; the 3x3
 (x, y, yaw) covariance maps into the 6x6 (x, y, z, roll, pitch, yaw) covariance
 of ``geometry_msgs/PoseWithCovariance`` at rows/columns 0, 1, 5; z, roll and
-pitch are unknown to a planar filter and get a large variance.
+pitch are not estimated by a planar filter and get variance 0, as AMCL writes them
+(rviz2 draws a pose's covariance as the 2D ellipse and the yaw cone only when those
+are <= 0; a large value drew a ~2 km ellipsoid that hid them). Twists: v at index 0
+and w at index 35 of the 6x6 (linear x, angular z).
 """
 
 from __future__ import annotations
@@ -33,8 +36,11 @@ from dmv_sched.protocol.runtime import StepCost
 
 #: 6x6 indices of x, y, yaw in a PoseWithCovariance covariance.
 POSE6_INDEX = (0, 1, 5)
-#: Variance reported for the unestimated z [m^2], roll and pitch [rad^2].
-UNKNOWN_VARIANCE = 1e6
+#: Variance reported for the unestimated z [m^2], roll and pitch [rad^2]: 0, as AMCL
+#: (rviz2 then shows the planar ellipse and yaw cone).
+UNKNOWN_VARIANCE = 0.0
+#: 6x6 indices of v (linear x) and w (angular z) in a TwistWithCovariance covariance.
+TWIST6_INDEX = (0, 5)
 #: Belief form -> the Belief.msg constant (FULL=0, COMPACT=1).
 FORM_CODE = {BeliefForm.FULL: 0, BeliefForm.COMPACT: 1}
 
@@ -108,6 +114,75 @@ def belief_from_pose_with_covariance(msg, t_ns: int) -> Belief:
     if not np.all(np.isfinite(x)) or not _spd(P):
         raise Rejected('bad_pose', f'pose {x.tolist()} / covariance {P.tolist()} is not valid')
     return Belief(x, P, int(t_ns))
+
+
+def initial_pose_from_msg(msg, map_frame: str, default_cov) -> tuple[np.ndarray, np.ndarray, int]:
+    """PoseWithCovarianceStamped (initialpose, set_pose) -> (x, P 3x3, stamp ns), validated.
+
+    The frame must be ``map_frame``; the pose finite; the (x, y, yaw) block of the
+    covariance (rows/columns 0, 1, 5) symmetric positive definite, or all zeros (then
+    ``default_cov``, the initial_covariance diagonal, is used). Raises Rejected with
+    reason ``initial_pose_wrong_frame``, ``initial_pose_not_finite`` or
+    ``initial_pose_not_pd``.
+    """
+    frame = msg.header.frame_id
+    if frame != map_frame:
+        raise Rejected(
+            'initial_pose_wrong_frame',
+            f'initial pose in frame {frame!r}, expected {map_frame!r} (map_frame); set '
+            'header.frame_id (rviz2: Fixed Frame) to the map frame',
+        )
+    x = pose_to_array(msg.pose.pose)
+    q = msg.pose.pose.orientation
+    quat = np.array([q.x, q.y, q.z, q.w], dtype=float)
+    if not np.all(np.isfinite(x)) or not np.all(np.isfinite(quat)) or not np.any(quat):
+        raise Rejected(
+            'initial_pose_not_finite',
+            f'initial pose {x.tolist()} (quaternion {quat.tolist()}) is not a finite pose',
+        )
+    cov = np.asarray(msg.pose.covariance, dtype=float).reshape(6, 6)
+    P = cov[np.ix_(POSE6_INDEX, POSE6_INDEX)]
+    if np.all(np.isfinite(P)) and not np.any(P):
+        P = np.diag(np.asarray(default_cov, dtype=float))
+    elif not _spd(P):
+        raise Rejected(
+            'initial_pose_not_pd',
+            f'initial pose covariance (x, y, yaw block) {P.tolist()} is not symmetric '
+            'positive definite; give variances > 0 at indices 0, 7, 35 (or all zeros for '
+            'initial_covariance)',
+        )
+    return x, P, stamp_ns(msg.header.stamp)
+
+
+def odometry_twist(msg, use_covariance: bool) -> tuple[float, float, tuple[float, float] | None]:
+    """nav_msgs/Odometry -> (v [m/s], w [rad/s], (var_v, var_w) or None).
+
+    The twist is in the child (body) frame: v = twist.linear.x, w = twist.angular.z.
+    With ``use_covariance`` the variances at indices 0 and 35 are returned when both
+    are finite, >= 0 and not both 0; else None (the motion model's noise is used).
+    Raises Rejected('bad_odometry') for a non-finite twist.
+    """
+    v, w = float(msg.twist.twist.linear.x), float(msg.twist.twist.angular.z)
+    if not (math.isfinite(v) and math.isfinite(w)):
+        raise Rejected('bad_odometry', f'odometry v={v!r} w={w!r} is not finite')
+    if not use_covariance:
+        return v, w, None
+    cov = msg.twist.covariance
+    var_v, var_w = float(cov[0]), float(cov[35])
+    ok = math.isfinite(var_v) and math.isfinite(var_w) and var_v >= 0 and var_w >= 0
+    if not ok or (var_v == 0.0 and var_w == 0.0):
+        return v, w, None
+    return v, w, (var_v, var_w)
+
+
+def fill_odometry(msg, belief: Belief, v: float, w: float, twist_var: tuple[float, float]) -> None:
+    """Write the estimate and the last twist into a nav_msgs/Odometry (frames set by the caller)."""
+    fill_pose_with_covariance(msg.pose, belief)
+    msg.twist.twist.linear.x = float(v)
+    msg.twist.twist.angular.z = float(w)
+    cov = [0.0] * 36
+    cov[0], cov[35] = float(twist_var[0]), float(twist_var[1])
+    msg.twist.covariance = cov
 
 
 # -- measurements --------------------------------------------------------------------

@@ -30,7 +30,7 @@ from dmv_sched.io.utias import RobotData
 from dmv_sched.ros import convert
 from dmv_sched.ros.declare import StartupParameterNode
 from dmv_sched.ros.lifecycle import STOP, run_executable
-from dmv_sched.ros.params import EVALUATOR_PARAMS
+from dmv_sched.ros.params import EVALUATOR_PARAMS, resolve_team_namespaces
 from dmv_sched.ros.qos import LATCHED_QOS
 from dmv_sched.ros.qos import STREAM_QOS as INPUT_QOS
 from dmv_sched.sim.engine import Decision, summarize_decisions
@@ -64,19 +64,27 @@ class EvaluatorNode(StartupParameterNode):
         self.counters: Counter[str] = Counter()
         self.last_stamp = 0
         self.first_stamp = 0
+        names = resolve_team_namespaces(
+            p['team_namespaces'],
+            self.team,
+            self.get_namespace(),
+            node=self.get_fully_qualified_name(),
+            base=self.get_namespace(),
+        )
         for r in self.team:
+            ns = names[r]  # robot r's namespace (team_namespaces, or robotN here)
             self.create_subscription(
                 PoseWithCovarianceStamped,
-                f'robot{r}/pose',
+                f'{ns}/pose',
                 lambda m, r=r: self.on_pose(r, m),
                 INPUT_QOS,
             )
             self.create_subscription(
-                PoseStamped, f'robot{r}/ground_truth', lambda m, r=r: self.on_gt(r, m), INPUT_QOS
+                PoseStamped, f'{ns}/ground_truth', lambda m, r=r: self.on_gt(r, m), INPUT_QOS
             )
             self.create_subscription(
                 ScheduleDecision,
-                f'robot{r}/schedule',
+                f'{ns}/schedule',
                 lambda m, r=r: self.on_decision(r, m),
                 INPUT_QOS,
             )

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
@@ -149,6 +149,56 @@ def robot_ids(value: Any) -> str | None:
 
 robot_ids.text = 'a non-empty list of distinct robot ids >= 1'  # type: ignore[attr-defined]
 
+#: A ROS name token (REP-144-like): a letter or _, then letters, digits or _.
+_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
+def namespace_problem(name: str) -> str | None:
+    """None if ``name`` is a valid ROS namespace (absolute or relative), else why not."""
+    if not isinstance(name, str) or not name or name == '/':
+        return f'{name!r} is not a namespace'
+    body = name[1:] if name.startswith('/') else name
+    for part in body.split('/'):
+        if not _TOKEN.fullmatch(part):
+            return (
+                f'{name!r} is not a valid namespace (each part a letter or _ then letters, '
+                'digits or _; no empty part, no trailing /)'
+            )
+    return None
+
+
+def namespaces_list(value: Any) -> str | None:
+    """Validator: [""] (the /robotN naming) or a list of valid, distinct namespaces."""
+    if not isinstance(value, Sequence) or isinstance(value, str) or not value:
+        return 'must be a list of namespaces, or [""]'
+    if list(value) == ['']:
+        return None
+    for v in value:
+        why = namespace_problem(v)
+        if why is not None:
+            return why
+    if len(set(value)) != len(value):
+        return 'must not repeat a namespace'
+    return None
+
+
+namespaces_list.text = '[""] or a list of distinct ROS namespaces'  # type: ignore[attr-defined]
+
+
+def frame_name(value: Any) -> str | None:
+    """Validator: a TF frame id (no leading /, no spaces, not empty)."""
+    if (
+        not isinstance(value, str)
+        or not value
+        or value.startswith('/')
+        or any(c.isspace() for c in value)
+    ):
+        return 'must be a frame id without a leading / or spaces (REP-105: map, odom, base_link)'
+    return None
+
+
+frame_name.text = 'a frame id without a leading / or spaces'  # type: ignore[attr-defined]
+
 
 def constraint_text(spec: ParamSpec) -> str:
     """What ``spec`` accepts, in words (the descriptor's ``additional_constraints``)."""
@@ -194,7 +244,8 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'robot_id',
         0,
-        'Id of this robot (1-based, as in UTIAS). 0: take N from the node namespace /robotN.',
+        'Id of this robot (1-based, as in UTIAS). 0: the id whose entry of team_namespaces '
+        "is this node's namespace (with the default naming, N of /robotN).",
         at_least(0),
     ),
     ParamSpec(
@@ -202,6 +253,16 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         [1, 2, 3, 4, 5],
         'Robot ids of the team; metadata and beliefs from other ids are rejected.',
         robot_ids,
+    ),
+    ParamSpec(
+        'team_namespaces',
+        [''],
+        'Namespace of each robot of team, in the order of team (this robot included), '
+        'e.g. ["/fleet/tb3_0", "/fleet/tb3_1"]; a teammate\'s trace and get_belief are '
+        "found under its namespace. Relative entries are relative to the team's namespace "
+        '(this node\'s namespace without its last part). [""]: robotN next to this robot '
+        '(/robot1, /robot2, ...).',
+        namespaces_list,
     ),
     ParamSpec(
         'scheduler',
@@ -404,7 +465,73 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         'Seed of the random scheduler (combined with robot_id).',
         at_least(0),
     ),
-    ParamSpec('frame_id', 'map', 'World frame of the published pose (REP-105).'),
+    ParamSpec(
+        'map_frame',
+        'map',
+        'World frame of every output (pose, odometry, trace, schedule, the TF parent; '
+        'REP-105), shared by the team: never prefixed.',
+        frame_name,
+    ),
+    ParamSpec(
+        'odom_frame',
+        'odom',
+        "The robot's odometry frame (REP-105), after frame_prefix: with publish_tf the "
+        'agent publishes map -> odom_frame once an odom_frame -> base_frame chain is on '
+        '/tf, else map -> base_frame.',
+        frame_name,
+    ),
+    ParamSpec(
+        'base_frame',
+        'base_link',
+        "The robot's body frame (REP-105), after frame_prefix: child_frame_id of odometry.",
+        frame_name,
+    ),
+    ParamSpec(
+        'frame_prefix',
+        'auto',
+        'Prefix of odom_frame and base_frame, e.g. "tb3_0/" (several robots on one /tf). '
+        '"auto": the last part of the node namespace and "/" (/fleet/tb3_0 -> "tb3_0/", '
+        'none in the root namespace); "": no prefix.',
+    ),
+    ParamSpec(
+        'publish_tf',
+        True,
+        'Publish the estimate on /tf (tf2_msgs/TFMessage): map -> odom when the robot '
+        'publishes odom -> base on /tf (REP-105), else map -> base.',
+    ),
+    ParamSpec(
+        'use_odometry_covariance',
+        False,
+        'For nav_msgs/Odometry on odom: use the twist covariance of each message (v '
+        'variance at [0], w at [35] of the 6x6) as the motion noise instead of the '
+        'model (alpha_v, sigma_v_min, sigma_w). A zero or invalid covariance falls back '
+        'to the model (counted).',
+    ),
+    ParamSpec(
+        'init_from_parameter',
+        True,
+        'Unless init_from_ground_truth: initialize from initial_pose at the first input. '
+        'false: wait for a pose on initialpose or set_pose (live robots).',
+    ),
+    ParamSpec(
+        'odom_timeout',
+        2.0,
+        'No odometry for this long [s, wall] is an ERROR in /diagnostics.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'metadata_timeout',
+        5.0,
+        'A teammate without metadata for this long [s, wall] is a WARN in /diagnostics.',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
+        'diagnostics_window',
+        10.0,
+        'Rates, rejections and timeouts in /diagnostics are counted over the last this '
+        'many seconds [s, wall] (lifetime totals are kept beside them).',
+        at_least(0.0, strict=True),
+    ),
     ParamSpec(
         'diagnostics_period', 1.0, 'Period of /diagnostics status [s].', at_least(0.0, strict=True)
     ),
@@ -588,6 +715,14 @@ EVALUATOR_PARAMS: tuple[ParamSpec, ...] = (
         'Robot ids whose pose, ground truth and schedule are read.',
         robot_ids,
     ),
+    ParamSpec(
+        'team_namespaces',
+        [''],
+        "Namespace of each robot of team, in the order of team (as the agents' "
+        'team_namespaces); relative entries are relative to this node\'s namespace. [""]: '
+        "robotN in this node's namespace.",
+        namespaces_list,
+    ),
     ParamSpec('output', '', 'Write the final report (JSON) here at shutdown; empty: do not.'),
     ParamSpec(
         'tracks_output',
@@ -671,10 +806,66 @@ def agent_yaml() -> str:
     return params_yaml(AGENT_PARAMS, AGENT_YAML_HEADER, AGENT_YAML_EXTRA)
 
 
-def robot_id_from_namespace(namespace: str) -> int | None:
-    """N of a namespace ending in /robotN, else None."""
-    m = re.search(r'robot(\d+)$', namespace.rstrip('/'))
-    return int(m.group(1)) if m else None
+def team_namespace(namespace: str) -> str:
+    """The team's namespace of an agent in ``namespace``: it without its last part ('' at /)."""
+    return namespace.rstrip('/').rpartition('/')[0]
+
+
+def resolve_team_namespaces(
+    entries: Sequence[str],
+    team: Sequence[int],
+    namespace: str,
+    *,
+    node: str = 'agent',
+    base: str | None = None,
+) -> dict[int, str]:
+    """Robot id -> absolute namespace of every robot of ``team``.
+
+    ``entries`` is the team_namespaces parameter: [""] gives ``<team ns>/robotN``; else
+    one namespace per id of ``team``, relative ones resolved against the team's
+    namespace (:func:`team_namespace` of ``namespace``, or ``base`` when given: the
+    evaluator sits at the team's level). Raises ParameterError when the lengths differ
+    or two robots resolve to one namespace.
+    """
+    base = team_namespace(namespace) if base is None else base.rstrip('/')
+    if list(entries) == ['']:
+        return {int(j): f'{base}/robot{int(j)}' for j in team}
+    if len(entries) != len(team):
+        raise ParameterError(
+            f'{node}: team_namespaces has {len(entries)} entries {list(entries)} but team has '
+            f'{len(team)} ids {list(team)}; give one namespace per id, in the order of team'
+        )
+    out = {}
+    for j, e in zip(team, entries, strict=True):
+        out[int(j)] = e.rstrip('/') if e.startswith('/') else f'{base}/{e}'.replace('//', '/')
+    if len(set(out.values())) != len(out):
+        raise ParameterError(
+            f'{node}: team_namespaces {list(entries)} resolve to repeated namespaces '
+            f'{list(out.values())} (team namespace {base or "/"!r}); give each robot its own'
+        )
+    return out
+
+
+def robot_id_from_namespace(
+    namespace: str, namespaces: Mapping[int, str] | None = None
+) -> int | None:
+    """The id whose team namespace is ``namespace`` (default naming: N of .../robotN), or None."""
+    ns = '/' + namespace.strip('/')
+    if namespaces is None:
+        m = re.fullmatch(r'.*/robot(\d+)', ns)
+        return int(m.group(1)) if m else None
+    for j, name in namespaces.items():
+        if name == ns:
+            return j
+    return None
+
+
+def frame_prefix_of(prefix: str, namespace: str) -> str:
+    """The frame prefix of ``prefix`` ('auto': the namespace's last part and '/')."""
+    if prefix != 'auto':
+        return prefix
+    last = namespace.rstrip('/').rpartition('/')[2]
+    return f'{last}/' if last else ''
 
 
 @dataclass(frozen=True)
@@ -697,6 +888,9 @@ class AgentParams:
         reorder_ns, time_jump_ns, max_future_ns: reorder_window, time_jump_threshold
             and max_future [ns].
         start_time_ns: inputs before this are ignored [ns].
+        namespaces: robot id -> its absolute namespace (team_namespaces resolved).
+        map_frame, odom_frame, base_frame: the frames of the outputs (prefix applied to
+            odom and base).
     """
 
     values: Mapping[str, Any]
@@ -710,6 +904,10 @@ class AgentParams:
     time_jump_ns: int
     max_future_ns: int
     start_time_ns: int
+    namespaces: Mapping[int, str] = field(default_factory=dict)
+    map_frame: str = 'map'
+    odom_frame: str = 'odom'
+    base_frame: str = 'base_link'
 
     @property
     def teammates(self) -> tuple[int, ...]:
@@ -730,15 +928,39 @@ class AgentParams:
         """
         p = {s.name: values.get(s.name, s.default) for s in AGENT_PARAMS}
         validate(AGENT_PARAMS, p, node=node)
-        rid = int(p['robot_id']) or robot_id_from_namespace(namespace)
-        if not rid:
+        team = tuple(int(v) for v in p['team'])
+        names = resolve_team_namespaces(p['team_namespaces'], team, namespace, node=node)
+        default_naming = list(p['team_namespaces']) == ['']
+        rid = int(p['robot_id']) or robot_id_from_namespace(
+            namespace, None if default_naming else names
+        )
+        if not rid and default_naming:
             raise ParameterError(
                 f'{node}: robot_id is 0 and the namespace {namespace!r} does not end in '
-                '/robotN; pass -p robot_id:=N or -r __ns:=/robotN'
+                "/robotN; pass -p robot_id:=N or -r __ns:=/robotN, or list the team's "
+                'namespaces in team_namespaces'
             )
-        team = tuple(int(v) for v in p['team'])
+        if not rid:
+            raise ParameterError(
+                f'{node}: robot_id is 0 and the namespace {namespace!r} is none of the team '
+                f'namespaces {dict(names)}; pass -p robot_id:=N, or list this namespace in '
+                'team_namespaces'
+            )
         if rid not in team:
             raise ParameterError(f'robot_id {rid} is not in team {list(team)}; fix team')
+        own = '/' + namespace.strip('/')
+        if namespace and names[rid] != own:  # '' : no node (the settings checked alone)
+            how = (
+                'fix team_namespaces or robot_id'
+                if p['team_namespaces'] != ['']
+                else f"run it in {names[rid]!r} (-r __ns:={names[rid]}) or list the team's "
+                'namespaces in team_namespaces'
+            )
+            raise ParameterError(
+                f'{node}: robot {rid} belongs in namespace {names[rid]!r} but this node runs '
+                f'in {own!r}, so its teammates would not find it; {how}'
+            )
+        prefix = frame_prefix_of(str(p['frame_prefix']), namespace)
         for name, why in (
             ('belief_resend', ''),
             ('belief_wait', ', or teammates time out while we wait'),
@@ -801,6 +1023,10 @@ class AgentParams:
             time_jump_ns=int(p['time_jump_threshold'] * 1e9),
             max_future_ns=int(p['max_future'] * 1e9),
             start_time_ns=int(p['start_time_ns']),
+            namespaces=MappingProxyType(names),
+            map_frame=str(p['map_frame']),
+            odom_frame=prefix + str(p['odom_frame']),
+            base_frame=prefix + str(p['base_frame']),
         )
 
 

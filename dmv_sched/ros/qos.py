@@ -60,6 +60,31 @@ OUTPUT_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+#: initialpose / set_pose: reliable, volatile, depth 10 (what rviz2's 2D Pose Estimate
+#: offers; a pose sent before the agent was up is not replayed to it).
+POSE_INPUT_QOS = QoSProfile(
+    depth=10,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: /tf as tf2_ros broadcasters and listeners use it: reliable, volatile, depth 100.
+TF_QOS = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: /tf_static as tf2_ros uses it: reliable, transient local (late joiners get it).
+TF_STATIC_QOS = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 #: Data published once that late joiners must still get (the landmark map).
 LATCHED_QOS = QoSProfile(
     depth=1,

@@ -38,9 +38,9 @@ def test_defaults_give_the_documented_units():
 
 
 def test_zero_rates_and_probability_switch_things_off():
-    s = settings(pose_rate=0.0, metadata_rate=0.0, gate_probability=0.0, robot_id=2)
+    s = settings('/robot2', pose_rate=0.0, metadata_rate=0.0, gate_probability=0.0, robot_id=2)
     assert (s.runtime.pose_period_ns, s.core.metadata_period_ns, s.core.gate) == (0, 0, None)
-    assert s.runtime.robot_id == 2  # the parameter wins over the namespace
+    assert s.runtime.robot_id == 2  # the parameter (a robot_id of another namespace is refused)
 
 
 @pytest.mark.parametrize(
@@ -57,5 +57,69 @@ def test_zero_rates_and_probability_switch_things_off():
     ],
 )
 def test_rules_across_parameters_refuse_with_the_fix(ns, changes, match):
+    with pytest.raises(ParameterError, match=match):
+        settings(ns, **changes)
+
+
+def test_teammates_are_found_under_the_listed_namespaces():
+    s = settings(
+        '/fleet/tb3_1',
+        team=[1, 2, 3],
+        robot_id=0,
+        team_namespaces=['tb3_0', '/fleet/tb3_1', '/other/tb3_2'],
+    )
+    assert s.runtime.robot_id == 2  # its namespace's place in team_namespaces
+    assert s.namespaces == {1: '/fleet/tb3_0', 2: '/fleet/tb3_1', 3: '/other/tb3_2'}
+    assert s.runtime.teammate_names == {1: '/fleet/tb3_0', 3: '/other/tb3_2'}
+    # frames: the namespace's last part prefixes odom and base (frame_prefix auto)
+    assert (s.frame_id, s.odom_frame, s.base_frame) == ('map', 'tb3_1/odom', 'tb3_1/base_link')
+
+
+def test_the_default_naming_is_robot_n_next_to_this_robot():
+    s = settings('/team/robot3')
+    assert s.namespaces[1] == '/team/robot1' and s.namespaces[3] == '/team/robot3'
+    assert s.base_frame == 'robot3/base_link'
+    p = settings('/team/robot3', frame_prefix='', base_frame='base_footprint')
+    assert p.base_frame == 'base_footprint'
+
+
+@pytest.mark.parametrize(
+    ('ns', 'changes', 'match'),
+    [
+        (
+            '/fleet/tb3_0',
+            {'team': [1, 2], 'team_namespaces': ['tb3_0']},
+            r'team_namespaces has 1 entries \[.tb3_0.\] but team has 2 ids \[1, 2\]',
+        ),
+        (
+            '/fleet/tb3_0',
+            {'team': [1, 2], 'team_namespaces': ['tb3_0', 'a//b']},
+            r"team_namespaces = \['tb3_0', 'a//b'\]: 'a//b' is not a valid namespace",
+        ),
+        (
+            '/fleet/tb3_0',
+            {'team': [1, 2], 'team_namespaces': ['tb3_0', '/fleet/tb3_0']},
+            'resolve to repeated namespaces',
+        ),
+        (
+            '/fleet/tb3_0',
+            {'team': [1, 2], 'robot_id': 2, 'team_namespaces': ['tb3_0', 'tb3_1']},
+            "robot 2 belongs in namespace '/fleet/tb3_1' but this node runs in '/fleet/tb3_0'",
+        ),
+        (
+            '/tb3_0',
+            {'team': [1, 2], 'robot_id': 0},
+            "robot_id is 0 and the namespace '/tb3_0' does not end in /robotN",
+        ),
+        (
+            '/tb3_0',
+            {'team': [1, 2], 'robot_id': 1},
+            r"robot 1 belongs in namespace '/robot1' but this node runs in '/tb3_0'.*"
+            'team_namespaces',
+        ),
+        ('/robot1', {'team': [1, 2], 'map_frame': '/map'}, 'map_frame = .*leading /'),
+    ],
+)
+def test_names_that_cannot_be_resolved_are_refused(ns, changes, match):
     with pytest.raises(ParameterError, match=match):
         settings(ns, **changes)

@@ -55,7 +55,8 @@ def test_a_pose_with_covariance_places_x_y_yaw_at_0_1_5_and_reads_back():
     convert.fill_pose_with_covariance(msg, b)
     cov = np.array(msg.covariance).reshape(6, 6)
     assert cov[5, 5] == 0.01 and cov[0, 5] == 0.002 and cov[1, 0] == 0.001
-    assert cov[2, 2] == cov[3, 3] == cov[4, 4] == convert.UNKNOWN_VARIANCE
+    # z, roll, pitch as AMCL writes them: 0, so rviz2 draws the 2D ellipse and the yaw cone
+    assert np.all(cov[2:5, :] == 0.0) and np.all(cov[:, 2:5] == 0.0)
     back = convert.belief_from_pose_with_covariance(msg, T)
     np.testing.assert_allclose(back.x, b.x, atol=1e-15)
     np.testing.assert_array_equal(back.P, P3)
@@ -246,3 +247,95 @@ def test_a_decision_message_carries_the_report_and_the_cost():
     assert msg.prior_trace == 1.5
     assert (msg.payload_floats, msg.payload_bytes, msg.overhead_bytes) == (14, 330, 60)
     assert (msg.sched_cpu_us, msg.step_wall_ms) == (2.5, 3.5)
+
+
+def _initial_pose(frame='map', x=(1.0, 2.0, 0.5), cov_xyyaw=(0.25, 0.25, 0.07), pxy=0.0):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    m = PoseWithCovarianceStamped()
+    m.header.frame_id = frame
+    convert.set_stamp(m.header.stamp, T)
+    m.pose.pose.position.x, m.pose.pose.position.y = x[0], x[1]
+    o = m.pose.pose.orientation
+    o.x, o.y, o.z, o.w = convert.yaw_to_quaternion(x[2])
+    cov = [0.0] * 36
+    cov[0], cov[7], cov[35] = cov_xyyaw
+    cov[1] = cov[6] = pxy
+    m.pose.covariance = cov
+    return m
+
+
+def test_an_initial_pose_is_read_with_its_xy_yaw_covariance():
+    x, P, t = convert.initial_pose_from_msg(_initial_pose(), 'map', (0.1, 0.1, 0.1))
+    np.testing.assert_allclose(x, [1.0, 2.0, 0.5], atol=1e-12)
+    np.testing.assert_allclose(P, np.diag([0.25, 0.25, 0.07]))
+    assert t == T
+    # all zeros (a hand-made message): initial_covariance
+    _, P0, _ = convert.initial_pose_from_msg(_initial_pose(cov_xyyaw=(0, 0, 0)), 'map', (1, 2, 3))
+    np.testing.assert_array_equal(P0, np.diag([1.0, 2.0, 3.0]))
+
+
+@pytest.mark.parametrize(
+    ('msg', 'reason', 'match'),
+    [
+        (
+            _initial_pose(frame='odom'),
+            'initial_pose_wrong_frame',
+            "initial pose in frame 'odom', expected 'map' \\(map_frame\\)",
+        ),
+        (_initial_pose(frame=''), 'initial_pose_wrong_frame', "frame '', expected 'map'"),
+        (
+            _initial_pose(x=(math.nan, 0.0, 0.0)),
+            'initial_pose_not_finite',
+            'is not a finite pose',
+        ),
+        (
+            _initial_pose(pxy=1.0),
+            'initial_pose_not_pd',
+            'is not symmetric positive definite; give variances > 0 at indices 0, 7, 35',
+        ),
+        (
+            _initial_pose(cov_xyyaw=(0.25, -0.25, 0.07)),
+            'initial_pose_not_pd',
+            'not symmetric positive definite',
+        ),
+    ],
+)
+def test_a_malformed_initial_pose_is_rejected_with_its_reason(msg, reason, match):
+    with pytest.raises(convert.Rejected, match=match) as err:
+        convert.initial_pose_from_msg(msg, 'map', (0.1, 0.1, 0.1))
+    assert err.value.reason == reason
+
+
+def test_odometry_twist_and_its_covariance():
+    from nav_msgs.msg import Odometry
+
+    m = Odometry()
+    m.twist.twist.linear.x, m.twist.twist.angular.z = 0.2, -0.1
+    cov = [0.0] * 36
+    cov[0], cov[35] = 0.0004, 0.0025
+    m.twist.covariance = cov
+    assert convert.odometry_twist(m, True) == (0.2, -0.1, (0.0004, 0.0025))
+    assert convert.odometry_twist(m, False) == (0.2, -0.1, None)
+    m.twist.covariance = [0.0] * 36  # no covariance: the motion model
+    assert convert.odometry_twist(m, True) == (0.2, -0.1, None)
+    cov[0] = -1.0
+    m.twist.covariance = cov
+    assert convert.odometry_twist(m, True)[2] is None
+    m.twist.twist.linear.x = math.inf
+    with pytest.raises(convert.Rejected, match='is not finite') as err:
+        convert.odometry_twist(m, True)
+    assert err.value.reason == 'bad_odometry'
+
+
+def test_the_odometry_output_carries_the_estimate_and_the_last_twist():
+    from nav_msgs.msg import Odometry
+
+    m = Odometry()
+    convert.fill_odometry(m, Belief(np.array([1.5, -2.25, 0.75]), P3, T), 0.3, 0.1, (0.01, 0.02))
+    cov = np.array(m.pose.covariance).reshape(6, 6)
+    np.testing.assert_array_equal(cov[np.ix_((0, 1, 5), (0, 1, 5))], P3)
+    assert np.all(cov[2:5] == 0.0)
+    tc = np.array(m.twist.covariance).reshape(6, 6)
+    assert (tc[0, 0], tc[5, 5], np.count_nonzero(tc)) == (0.01, 0.02, 2)
+    assert (m.twist.twist.linear.x, m.twist.twist.angular.z) == (0.3, 0.1)
