@@ -3,23 +3,28 @@
 Owns the one decision of REP-105 a localizer makes: with an ``odom -> ... -> base``
 chain published by the robot (its odometry), the localizer publishes ``map -> odom``
 = ``map -> base`` composed with the inverse of ``odom -> base``, so every frame keeps one
-parent; without it, ``map -> base`` directly. :class:`FrameTree` keeps the latest
-transform of each child frame heard on /tf and /tf_static and composes chains; it holds
-the latest transform per edge (no interpolation in time: the chain is read at the
-estimate's publication, within one odometry period of the estimate's stamp on a robot).
+parent; without it, ``map -> base`` directly. :class:`FrameTree` keeps the recent
+transforms of each child frame heard on /tf (the last :data:`HISTORY` per edge) and the
+static ones of /tf_static, and composes a chain at the estimate's stamp: each hop is its
+latest transform stamped at or before it (no interpolation: at most one period of the
+robot's TF off; a static hop holds at any time).
 It must not know ROS: the node converts ``geometry_msgs/TransformStamped`` to
 :class:`Planar` (x, y, yaw of the z rotation; z, roll, pitch are not estimated).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from dmv_sched.core.angles import wrap_angle
 
 #: Longest chain walked (a loop on /tf must not hang the agent).
 MAX_HOPS = 32
+#: Transforms kept per edge of /tf (at a robot's 20-100 Hz: 2-10 s).
+HISTORY = 200
 
 
 @dataclass(frozen=True)
@@ -49,22 +54,51 @@ class Planar:
         return Planar(-(c * self.x + s * self.y), s * self.x - c * self.y, wrap_angle(-self.yaw))
 
 
+class _Edge:
+    """One child frame's parent and its transforms by stamp (one, for a static edge)."""
+
+    def __init__(self, parent: str, static: bool) -> None:
+        self.parent = parent
+        self.static = static
+        self.stamps: deque[int] = deque(maxlen=1 if static else HISTORY)
+        self.tfs: deque[Planar] = deque(maxlen=1 if static else HISTORY)
+
+    def at(self, stamp_ns: int | None) -> Planar:
+        """The latest transform stamped at or before ``stamp_ns`` (the oldest if none is)."""
+        if self.static or stamp_ns is None:
+            return self.tfs[-1]
+        k = bisect.bisect_right(self.stamps, stamp_ns) - 1
+        return self.tfs[max(k, 0)]
+
+
 class FrameTree:
-    """The latest transform of each child frame (parent, Planar, stamp [ns])."""
+    """The recent transforms of each child frame: parent, and Planar by stamp [ns]."""
 
     def __init__(self) -> None:
         """An empty tree."""
-        self._edges: dict[str, tuple[str, Planar, int]] = {}
+        self._edges: dict[str, _Edge] = {}
 
-    def add(self, parent: str, child: str, tf: Planar, stamp_ns: int) -> None:
-        """The transform parent -> child at ``stamp_ns``; kept if not older than the last."""
-        old = self._edges.get(child)
-        if old is not None and old[0] == parent and old[2] > stamp_ns:
+    def add(
+        self, parent: str, child: str, tf: Planar, stamp_ns: int, *, static: bool = False
+    ) -> None:
+        """The transform parent -> child at ``stamp_ns`` (static: at any time).
+
+        A new parent replaces the edge; a transform older than the edge's newest is
+        dropped (one publisher's stream arrives in order).
+        """
+        edge = self._edges.get(child)
+        if edge is None or edge.parent != parent or edge.static != static:
+            edge = self._edges[child] = _Edge(parent, static)
+        elif edge.stamps and stamp_ns < edge.stamps[-1]:
             return
-        self._edges[child] = (parent, tf, int(stamp_ns))
+        edge.stamps.append(int(stamp_ns))
+        edge.tfs.append(tf)
 
-    def chain(self, parent: str, child: str) -> Planar | None:
-        """Parent -> child composed along the tree, or None without such a chain."""
+    def chain(self, parent: str, child: str, stamp_ns: int | None = None) -> Planar | None:
+        """Parent -> child composed along the tree at ``stamp_ns`` (None: the latest).
+
+        None without such a chain.
+        """
         tf = Planar(0.0, 0.0, 0.0)
         frame = child
         for _ in range(MAX_HOPS):
@@ -73,9 +107,8 @@ class FrameTree:
             edge = self._edges.get(frame)
             if edge is None:
                 return None
-            up, t, _ = edge
-            tf = t.compose(tf)
-            frame = up
+            tf = edge.at(stamp_ns).compose(tf)
+            frame = edge.parent
         return None
 
     def __len__(self) -> int:

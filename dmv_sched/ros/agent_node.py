@@ -141,7 +141,7 @@ class AgentNode(StartupParameterNode):
         if cfg.publish_tf:
             self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
             sub(TFMessage, '/tf', self.on_tf, TF_QOS)
-            sub(TFMessage, '/tf_static', self.on_tf, TF_STATIC_QOS)
+            sub(TFMessage, '/tf_static', self.on_tf_static, TF_STATIC_QOS)
         self.odometry_pub = self.create_publisher(Odometry, 'odometry', OUTPUT_QOS)
         self.trace_pub = self.create_publisher(TraceMetadata, 'trace', METADATA_QOS)
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', OUTPUT_QOS)
@@ -208,8 +208,12 @@ class AgentNode(StartupParameterNode):
             return
         self.runtime.set_pose(x, P, t, 'initialpose/set_pose')
 
-    def on_tf(self, msg: TFMessage) -> None:
-        """/tf, /tf_static: keep the transforms of the robot's own frames (not map's)."""
+    def on_tf_static(self, msg: TFMessage) -> None:
+        """/tf_static: transforms that hold at any time."""
+        self.on_tf(msg, static=True)
+
+    def on_tf(self, msg: TFMessage, static: bool = False) -> None:
+        """/tf: keep the transforms of the robot's own frames (not map's)."""
         for tf in msg.transforms:
             parent = tf.header.frame_id.lstrip('/')
             if parent == self.cfg.frame_id:
@@ -223,6 +227,7 @@ class AgentNode(StartupParameterNode):
                 tf.child_frame_id.lstrip('/'),
                 Planar(float(r.x), float(r.y), yaw),
                 convert.stamp_ns(tf.header.stamp),
+                static=static,
             )
 
     def on_meas(self, msg: RelativeMeasurementArray) -> None:
@@ -401,7 +406,8 @@ class AgentNode(StartupParameterNode):
         """Map -> odom when the robot's odom -> base chain is known (REP-105), else map -> base."""
         cfg = self.cfg
         est = Planar(float(belief.x[0]), float(belief.x[1]), float(belief.x[2]))
-        via_odom, tf = map_transform(est, self.frames.chain(cfg.odom_frame, cfg.base_frame))
+        chain = self.frames.chain(cfg.odom_frame, cfg.base_frame, belief.stamp_ns)
+        via_odom, tf = map_transform(est, chain)
         t = TransformStamped()
         t.header = header
         t.child_frame_id = cfg.odom_frame if via_odom else cfg.base_frame

@@ -72,3 +72,14 @@ def test_without_an_odom_chain_the_estimate_is_map_to_base():
 def test_composed_yaw_stays_wrapped(yaw):
     p = Planar(0.0, 0.0, yaw).compose(Planar(0.0, 0.0, yaw))
     assert -math.pi <= p.yaw < math.pi
+
+
+def test_the_chain_is_read_at_the_estimates_stamp():
+    tree = FrameTree()
+    for k in range(10):  # the robot drives 1 m per 100 ms along x
+        tree.add('odom', 'base_footprint', Planar(float(k), 0.0, 0.0), 1000 + 100 * k)
+    tree.add('base_footprint', 'base', Planar(0.0, 0.5, 0.0), 0, static=True)
+    assert close(tree.chain('odom', 'base', 1350), Planar(3.0, 0.5, 0.0))
+    assert close(tree.chain('odom', 'base', 1300), Planar(3.0, 0.5, 0.0))
+    assert close(tree.chain('odom', 'base'), Planar(9.0, 0.5, 0.0))  # the latest
+    assert close(tree.chain('odom', 'base', 5), Planar(0.0, 0.5, 0.0))  # before all: oldest

@@ -131,8 +131,8 @@ def test_live_agents_publish_the_rep105_tf_tree(live_run):
             if t in est:
                 errs.append(math.hypot(bx - est[t][0], by - est[t][1]))
         assert len(errs) >= 30
-        # the chain read at publication is at most one odometry period (50 ms) off
-        assert max(errs) < 0.02, max(errs)
+        # the chain is read at the estimate's stamp, as the driver reads its own: equal
+        assert max(errs) < 1e-6, max(errs)
 
 
 @pytest.mark.slow
