@@ -272,3 +272,41 @@ def test_a_namespace_that_cannot_be_resolved_is_a_startup_error(procs, args, mes
     out, err = agent.communicate(timeout=60)
     assert agent.returncode == 1, (out, err)
     assert message in err, err
+
+
+PROBE = """
+import sys, time
+import rclpy
+from geometry_msgs.msg import PoseWithCovarianceStamped
+rclpy.init()
+node = rclpy.create_node('probe')
+pubs = [node.create_publisher(PoseWithCovarianceStamped, t, 10) for t in sys.argv[1:]]
+deadline = time.monotonic() + 30.0
+while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs):
+    rclpy.spin_once(node, timeout_sec=0.1)
+print('MATCHED' if all(p.get_subscription_count() for p in pubs) else 'UNMATCHED', flush=True)
+"""
+
+
+def test_the_evaluator_reads_robots_under_listed_namespaces(procs):
+    evaluator = Path(get_package_prefix('dmv_sched')) / 'lib' / 'dmv_sched' / 'evaluator'
+    ev = procs.start(
+        [
+            str(evaluator),
+            '--ros-args',
+            '-r',
+            '__ns:=/fleet',
+            '-p',
+            'team:=[1,2]',
+            '-p',
+            'team_namespaces:=[tb3_0, /tb3_1]',
+            '-p',
+            'exit_after_replay:=false',
+        ]
+    )
+    probe = procs.start(
+        [sys.executable, '-c', PROBE, '/fleet/tb3_0/pose', '/tb3_1/pose'],
+    )
+    out, err = probe.communicate(timeout=60)
+    assert out.strip() == 'MATCHED', (out, err)
+    assert ev.poll() is None  # it runs
