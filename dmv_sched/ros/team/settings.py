@@ -54,7 +54,8 @@ def runner_agent_parameters(
     """The parameters the runner sets on agent ``robot`` (the params file gives the rest).
 
     :data:`RUNNER_SET` of the settings, plus the run's own: sim time, the engine's start
-    and the GetBelief timing.
+    and the GetBelief timing. No TF: a replay has no robot frames, and each agent would
+    take every teammate's /tf (at 5x about 200 deliveries per second each) for nothing.
     """
     rendered = agent_parameters(settings, robot, team)
     out: dict[str, Any] = {'use_sim_time': True}
@@ -66,6 +67,7 @@ def runner_agent_parameters(
             'metadata_wait': args.metadata_wait,
             'start_time_ns': t_start,
             'executor': args.executor,
+            'publish_tf': False,
         }
     )
     return out
