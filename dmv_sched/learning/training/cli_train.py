@@ -21,13 +21,16 @@ DEFAULT_TARGET = 'log_ratio'
 FAMILY_FEATURES = 'los_n12'
 FAMILY_HIDDEN = (32, 32, 32)
 FAMILY_EPOCHS = 40
-#: the lean from-scratch pipeline (bench/RESULTS_learning.md, "Training from scratch: time"):
-#: instances per family, seconds of each run, rows kept, batch, early-stopping patience
-FAMILY_SEEDS = 4
-FAMILY_RUN_S = 120.0
-FAMILY_MAX_ROWS = 80000
-FAMILY_BATCH = 512
-FAMILY_PATIENCE = 4
+#: the shipped models' configuration: instances per family, seconds of each run (0: whole),
+#: rows kept (0: all), batch, early-stopping patience (0: off). The lean pipeline
+#: (``--family-seeds 4 --run-seconds 120 --max-rows 80000 --batch-size 512 --patience 4``)
+#: takes a sixth of the CPU but ranks worse on the val families (bench/RESULTS_learning.md,
+#: "Training from scratch: time"), so it is not the default
+FAMILY_SEEDS = 6
+FAMILY_RUN_S = 0.0
+FAMILY_MAX_ROWS = 0
+FAMILY_BATCH = 256
+FAMILY_PATIENCE = 0
 
 
 def _hidden(text: str) -> tuple[int, ...]:
@@ -124,8 +127,9 @@ def add_parser(subparsers, name: str, help_text: str) -> argparse.ArgumentParser
         '--families',
         default=None,
         metavar='NAMES',
-        help='with --source families: comma-separated training families (default: every '
-        'family of role train; see dmv_sched/learning/training/scenarios.py)',
+        help='with --source families: comma-separated training families (default: the '
+        "shipped models' ds6-early, world-small, world-camera, world-mixed; world-wide, the "
+        'envelope of every setting, when named; see dmv_sched/learning/training/scenarios.py)',
     )
     p.add_argument(
         '--family-seeds',

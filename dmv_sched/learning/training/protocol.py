@@ -33,6 +33,9 @@ from dmv_sched.learning.training.scenarios import families, family_samples, get_
 #: seed offsets of the protocol (see the module docstring)
 TRAIN_SEED0, REGRESSION_SEED0, DECISION_SEED0 = 0, 100, 1000
 CARD_FORMAT = 'dmv_sched.surrogate_card'
+#: the train families of the shipped models; ``world-wide`` (the envelope of every setting,
+#: issue 16's later step) is trained on only when named
+DEFAULT_TRAIN_FAMILIES = ('ds6-early', 'world-small', 'world-camera', 'world-mixed')
 
 
 @dataclass(frozen=True)
@@ -41,7 +44,7 @@ class ProtocolConfig:
 
     Attributes:
         features: feature set (must have a row algebra: ``los12``, ``los_pc14``).
-        train_families: families trained on (default: every ``train`` family).
+        train_families: families trained on (default: :data:`DEFAULT_TRAIN_FAMILIES`).
         seeds: instances per training family (seeds 0 .. seeds - 1).
         schedulers: policies of the runs that make the data (run k: ``schedulers[k % n]``).
         stages: rankings of the greedy loop recorded per decision.
@@ -74,8 +77,8 @@ class ProtocolConfig:
     max_rows: int | None = None
 
     def family_names(self) -> list[str]:
-        """The training families."""
-        names = self.train_families or tuple(f.name for f in families('train'))
+        """The training families (default: :data:`DEFAULT_TRAIN_FAMILIES`)."""
+        names = self.train_families or DEFAULT_TRAIN_FAMILIES
         for n in names:
             if get_family(n).role != 'train':
                 raise LearningError(

@@ -309,6 +309,7 @@ _add(
 # spans (team sizes 3-10, speeds to 0.4 m/s, odometry noise x0.5-4, measurement noise
 # x0.5-3, sensing 2.5 m-unlimited, any view, 0.3-3 Hz), so that a plausible robot of a held-out
 # family is inside the training ranges one setting at a time (their combinations stay new).
+# Trained on when named (protocol.DEFAULT_TRAIN_FAMILIES are the shipped models').
 # Registered last: an instance's seed stream is keyed by the registry index, so the earlier
 # families keep their instances
 _add(
