@@ -31,6 +31,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <!-- path and markers for rviz2 / Foxglove (dmv_sched/ros/viz.py) -->
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>dmv_sched_interfaces</exec_depend>
   <!-- launch/team.launch.py -->
   <exec_depend>launch</exec_depend>
@@ -58,7 +61,8 @@
   <test_depend>ros2param</test_depend>
   <test_depend>ros2topic</test_depend>
   <!-- pip only (requirements/dev.txt): onnx, skl2onnx, pytest-timeout,
-       pytest-rerunfailures, ruff -->
+       pytest-rerunfailures, ruff, evo (its evo_ape CLI checks our TUM files; no rosdep
+       key is known for it, so it is not a test_depend here) -->
 
   <export>
     <build_type>ament_python</build_type>

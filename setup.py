@@ -14,7 +14,13 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml', 'LICENSE', 'CHANGELOG.rst']),
-        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
+        (
+            'share/' + package_name + '/config',
+            glob('config/*.yaml')
+            + glob('config/*.xml')
+            + glob('config/*.rviz')
+            + glob('config/*.json'),
+        ),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
         ('share/' + package_name + '/models', glob('dmv_sched/models/*')),
     ],

@@ -94,6 +94,10 @@
     metadata_timeout: 5.0
     # Rates, rejections and timeouts in /diagnostics are counted over the last this many seconds [s, wall] (lifetime totals are kept beside them).
     diagnostics_window: 10.0
+    # Publish path (nav_msgs/Path of the estimate) and markers (visualization_msgs/MarkerArray: 2-sigma ellipse, links to the teammates chosen, landmarks) for rviz2 / Foxglove; off on robots, on in replays (dmv-sched team, team.launch.py).
+    publish_markers: false
+    # At most this many path and marker publications per second [Hz, wall] (only while someone subscribes).
+    marker_rate: 2.0
     # Period of /diagnostics status [s].
     diagnostics_period: 1.0
     # Executor serving the node's callbacks: single_threaded (rclpy SingleThreadedExecutor, the default) or events (rclpy.experimental.EventsExecutor: less CPU per message).

@@ -111,6 +111,13 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str, help_text: str
     )
     p.add_argument('--json', metavar='OUT.json', default=None, help='write the report here')
     p.add_argument('--plots', metavar='DIR', default=None, help='write PNG plots here')
+    p.add_argument(
+        '--tum-dir',
+        metavar='DIR',
+        default=None,
+        help="write each run's per-robot estimate and ground truth as TUM files into "
+        'DIR/<scheduler>_seed<k>/ (robotN_estimate.tum, robotN_ground_truth.tum; for evo)',
+    )
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     return p
 
@@ -279,6 +286,7 @@ def run(args: argparse.Namespace) -> int:
         metadata_variant=None if args.metadata_variant == 'auto' else args.metadata_variant,
         oracle=not args.no_oracle,
         jobs=args.jobs,
+        tum_dir=args.tum_dir,
     )
     ds = _load(args)
     from dmv_sched.evaluation.compare import check_ground_truth

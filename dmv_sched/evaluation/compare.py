@@ -150,6 +150,9 @@ class Comparison:
             reading the other is refused); None: each reads its own (unless a label says).
         oracle: compute the per-decision references (SG, optimal, true merits).
         jobs: worker processes (1: in this process).
+        tum_dir: write each run's per-robot estimate and ground truth as TUM files into
+            ``tum_dir/<scheduler>_seed<k>/`` (:func:`dmv_sched.sim.trajectories.write_team_tum`;
+            ':' of a label becomes '-'); None: do not.
     """
 
     schedulers: tuple[str, ...]
@@ -166,6 +169,7 @@ class Comparison:
     metadata_variant: str | None = None
     oracle: bool = True
     jobs: int = 1
+    tum_dir: str | None = None
 
     def __post_init__(self) -> None:
         """Validate names and counts, naming the bad value."""
@@ -283,7 +287,15 @@ def _run_one(job: tuple[str, int]) -> dict:
     """One (scheduler, seed) run; the summary, the series for plots, the merit pairs."""
     name, seed = job
     spec: Comparison = _STATE['spec']
-    res = run_team(_dataset_for(seed), spec.engine_config(name, seed))
+    dataset = _dataset_for(seed)
+    res = run_team(dataset, spec.engine_config(name, seed))
+    if spec.tum_dir:
+        from pathlib import Path
+
+        from dmv_sched.sim.trajectories import write_team_tum
+
+        run_dir = Path(spec.tum_dir) / f'{name.replace(":", "-")}_seed{seed}'
+        write_team_tum(run_dir, res.tracks, dataset.ground_truth_at)
     series = res.metrics.get('series', {})
     out = {
         'scheduler': name,

@@ -21,7 +21,13 @@ INTERFACE_PACKAGE = 'dmv_sched_interfaces'
 #: Environment variable naming a directory with the interface .msg files (checked first).
 MSG_DIR_ENV = 'DMV_SCHED_MSG_DIR'
 #: Messages of the interface package, in dependency order.
-INTERFACE_MESSAGES = ('RelativeMeasurement', 'RelativeMeasurementArray', 'TraceMetadata', 'Belief')
+INTERFACE_MESSAGES = (
+    'RelativeMeasurement',
+    'RelativeMeasurementArray',
+    'TraceMetadata',
+    'Belief',
+    'ScheduleDecision',
+)
 
 TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'

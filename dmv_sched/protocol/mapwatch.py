@@ -3,7 +3,7 @@
 An agent with ``use_landmarks`` fuses sightings of surveyed landmarks only once the map
 (``/landmarks``, latched) has arrived; without it every sighting is an unknown target and
 the robot runs without aiding. Before, nothing said so. :class:`MapWatch` counts message
-time from the first input the agent processed; once ``wait_ns`` of it has passed without
+time from the first input the agent processed; once ``wait_s`` of it has passed without
 a map, :meth:`MapWatch.check` returns the warning (once), and :attr:`MapWatch.missing`
 stays true (a diagnostics WARN with the reason) until the map arrives.
 Times: int nanoseconds of message time.
@@ -12,18 +12,18 @@ Times: int nanoseconds of message time.
 from __future__ import annotations
 
 #: How much message time an agent with use_landmarks runs without a map before it says so
-#: [ns]. The map is latched and normally arrives before the first input; 5 s also covers a
+#: [s]. The map is latched and normally arrives before the first input; 5 s also covers a
 #: player that publishes it just after the replay started.
-MAP_WAIT_NS = 5_000_000_000
+MAP_WAIT_S = 5.0
 
 
 class MapWatch:
     """The landmark map's arrival, for an agent that wants it (see the module docstring)."""
 
-    def __init__(self, wanted: bool, wait_ns: int = MAP_WAIT_NS) -> None:
+    def __init__(self, wanted: bool, wait_s: float = MAP_WAIT_S) -> None:
         """``wanted``: the agent fuses landmarks (use_landmarks)."""
         self.wanted = bool(wanted)
-        self.wait_ns = int(wait_ns)
+        self.wait_ns = int(round(wait_s * 1e9))
         self.arrived = False
         self.first_ns: int | None = None
         self.missing = False

@@ -70,6 +70,7 @@ from dmv_sched.ros.qos import (
     TF_QOS,
     TF_STATIC_QOS,
 )
+from dmv_sched.ros.viz import maybe_agent_viz
 from dmv_sched_interfaces.msg import RelativeMeasurementArray, ScheduleDecision, TraceMetadata
 from dmv_sched_interfaces.srv import GetBelief
 
@@ -102,6 +103,8 @@ class AgentNode(StartupParameterNode):
         self.diagnostics_period = float(p['diagnostics_period'])
         self._setup_interfaces()
         core = self.cfg.core
+        # publish_markers: path and markers for rviz2 / Foxglove (dmv_sched/ros/viz.py)
+        self.viz = maybe_agent_viz(self, p, self.robot_id, self.cfg.frame_id, core.use_landmarks)
         self.get_logger().info(
             f'robot {self.robot_id} of team {list(self.team)}: scheduler {self.scheduler.name}, '
             f'q={core.q}, metadata {self.settings.variant}, beliefs {self.settings.form}, '
@@ -273,6 +276,8 @@ class AgentNode(StartupParameterNode):
             self.runtime.reject('bad_landmarks', str(err))
             return
         self.runtime.set_landmarks(landmark_map(lms))
+        if self.viz is not None:
+            self.viz.on_landmarks(lms)
 
     def on_metadata(self, msg: TraceMetadata, j: int) -> None:
         """Metadata on teammate j's trace topic, validated (its id must be j)."""
@@ -390,6 +395,8 @@ class AgentNode(StartupParameterNode):
         convert.set_stamp(out.header.stamp, belief.stamp_ns)
         convert.fill_pose_with_covariance(out.pose, belief)
         self.pose_pub.publish(out)
+        if self.viz is not None:
+            self.viz.on_pose(belief)
         odom = Odometry()
         odom.header = out.header
         odom.child_frame_id = cfg.base_frame
@@ -423,6 +430,8 @@ class AgentNode(StartupParameterNode):
             msg, report, cost, self.robot_id, self.scheduler.name, self.cfg.frame_id
         )
         self.sched_pub.publish(msg)
+        if self.viz is not None:
+            self.viz.on_decision(report)
 
     def log(self, warning: bool, text: str) -> None:
         """A log line from the runtime."""

@@ -170,6 +170,18 @@ def add_parser(subparsers, name: str, help_text: str):
         help='play the bag this many times (time jumps back at each restart)',
     )
     p.add_argument('--log-dir', help="keep every process's output here")
+    p.add_argument(
+        '--tum-dir',
+        metavar='DIR',
+        help="write each robot's estimate and ground truth as TUM files here "
+        '(robotN_estimate.tum, robotN_ground_truth.tum; for evo_ape / evo_rpe)',
+    )
+    p.add_argument(
+        '--bag-output',
+        metavar='PATH',
+        help="record the team's outputs (pose, schedule) with ground truth and the "
+        'landmarks into a new MCAP bag here (dmv-sched render draws it)',
+    )
     return p
 
 

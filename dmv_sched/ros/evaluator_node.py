@@ -10,6 +10,10 @@ goes to the log every ``report_period``; at shutdown (SIGINT, SIGTERM, or by its
 the replay: the player's ``replay_end``, then every robot's pose up to it, or at most
 ``quiet_time`` without a pose or decision)
 the full report is printed as one JSON line and written to ``output``.
+With ``tum_dir`` it also writes every robot's estimate and ground truth as TUM files (the
+metric samples, :mod:`dmv_sched.sim.trajectories`; evo reads them), and with ``bag_output``
+it records what it reads (pose, schedule, ground_truth of every robot, the latched
+``landmarks``) into an MCAP bag as it comes (:class:`dmv_sched.io.record.BagRecorder`).
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import PointCloud2
 
 from dmv_sched.errors import DmvSchedError
 from dmv_sched.io.utias import RobotData
@@ -71,6 +77,14 @@ class EvaluatorNode(StartupParameterNode):
             node=self.get_fully_qualified_name(),
             base=self.get_namespace(),
         )
+        self.recorder = None
+        if p['bag_output']:
+            from dmv_sched.io.record import BagRecorder
+
+            self.recorder = BagRecorder(p['bag_output'])  # BagError: refuses to start
+            self.create_subscription(
+                PointCloud2, 'landmarks', lambda m: self.record('/landmarks', m), LATCHED_QOS
+            )
         for r in self.team:
             ns = names[r]  # robot r's namespace (team_namespaces, or robotN here)
             self.create_subscription(
@@ -88,6 +102,11 @@ class EvaluatorNode(StartupParameterNode):
                 lambda m, r=r: self.on_decision(r, m),
                 INPUT_QOS,
             )
+        self.gt_paths = None
+        if p['publish_paths']:
+            from dmv_sched.ros.viz import DEFAULT_RATE_HZ, GroundTruthPaths
+
+            self.gt_paths = GroundTruthPaths(self, names, 'map', DEFAULT_RATE_HZ)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(p['report_period']), self.log_live, clock=steady)
         # the end of the replay: the player's latched replay_end (bag time of its last record)
@@ -132,9 +151,16 @@ class EvaluatorNode(StartupParameterNode):
             self.get_logger().info(f'replay over and the agents done{note}: final report')
             STOP.request()
 
+    def record(self, topic: str, msg) -> None:
+        """With ``bag_output``: write ``msg`` to the bag at its header stamp."""
+        if self.recorder is not None:
+            t = convert.stamp_ns(msg.header.stamp)
+            self.recorder.write(topic, _msgtype(msg), t, serialize_message(msg))
+
     def on_pose(self, r: int, msg: PoseWithCovarianceStamped) -> None:
         """Record a robot's estimate."""
         self.last_input_wall = time.monotonic()
+        self.record(f'/robot{r}/pose', msg)
         t = convert.stamp_ns(msg.header.stamp)
         try:
             b = convert.belief_from_pose_with_covariance(msg.pose, t)
@@ -153,20 +179,24 @@ class EvaluatorNode(StartupParameterNode):
 
     def on_gt(self, r: int, msg: PoseStamped) -> None:
         """Record ground truth."""
+        self.record(f'/robot{r}/ground_truth', msg)
         q = msg.pose.orientation
-        self.gt[r].append(
-            (
-                convert.stamp_ns(msg.header.stamp),
-                msg.pose.position.x,
-                msg.pose.position.y,
-                convert.quaternion_to_yaw(q.x, q.y, q.z, q.w),
-            )
+        row = (
+            convert.stamp_ns(msg.header.stamp),
+            msg.pose.position.x,
+            msg.pose.position.y,
+            convert.quaternion_to_yaw(q.x, q.y, q.z, q.w),
         )
+        self.gt[r].append(row)
+        if self.gt_paths is not None:
+            self.gt_paths.frame_id = msg.header.frame_id or 'map'
+            self.gt_paths.add(r, *row)
         self.counters['ground_truth'] += 1
 
     def on_decision(self, r: int, m: ScheduleDecision) -> None:
         """Record one scheduling decision's accounting."""
         self.last_input_wall = time.monotonic()
+        self.record(f'/robot{r}/schedule', m)
         self.detail.append(
             [
                 convert.stamp_ns(m.header.stamp) * 1e-9,
@@ -277,11 +307,25 @@ class EvaluatorNode(StartupParameterNode):
         )
 
 
+def _msgtype(msg) -> str:
+    """``pkg/msg/Type`` of an rclpy message object."""
+    mod = type(msg).__module__.split('.')  # pkg.msg._module
+    return f'{mod[0]}/msg/{type(msg).__name__}'
+
+
 def _final_report(node: EvaluatorNode) -> None:
-    """Print the report as one JSON line; write it (and the tracks) if asked."""
+    """Print the report as one JSON line; write it (tracks, TUM files, bag) if asked."""
     text = json.dumps({'evaluator': node.report()}, default=float)
     if node.p['tracks_output']:
         node.save_tracks(node.p['tracks_output'])
+    if node.p['tum_dir']:
+        from dmv_sched.sim.trajectories import write_team_tum
+
+        rows = write_team_tum(node.p['tum_dir'], node.tracks(), node._ground_truth)
+        node.get_logger().info(f'TUM files in {node.p["tum_dir"]}: rows per robot {rows}')
+    if node.recorder is not None:
+        counts = node.recorder.close()
+        node.get_logger().info(f'bag {node.p["bag_output"]}: {sum(counts.values())} messages')
     if node.p['output']:
         with open(node.p['output'], 'w') as f:
             f.write(text + '\n')

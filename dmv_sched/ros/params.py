@@ -533,6 +533,20 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         at_least(0.0, strict=True),
     ),
     ParamSpec(
+        'publish_markers',
+        False,
+        'Publish path (nav_msgs/Path of the estimate) and markers (visualization_msgs/'
+        'MarkerArray: 2-sigma ellipse, links to the teammates chosen, landmarks) for rviz2 / '
+        'Foxglove; off on robots, on in replays (dmv-sched team, team.launch.py).',
+    ),
+    ParamSpec(
+        'marker_rate',
+        2.0,
+        'At most this many path and marker publications per second [Hz, wall] (only while '
+        'someone subscribes).',
+        at_least(0.0, strict=True),
+    ),
+    ParamSpec(
         'diagnostics_period', 1.0, 'Period of /diagnostics status [s].', at_least(0.0, strict=True)
     ),
     EXECUTOR_PARAM,
@@ -729,6 +743,26 @@ EVALUATOR_PARAMS: tuple[ParamSpec, ...] = (
         '',
         'Write the sampled tracks (npz: per robot grid_ns, stamp_ns, x, P) here at '
         'shutdown; empty: do not.',
+    ),
+    ParamSpec(
+        'publish_paths',
+        True,
+        "Publish robotN/ground_truth_path (nav_msgs/Path of each robot's ground truth) at "
+        'most 2 Hz while someone subscribes.',
+    ),
+    ParamSpec(
+        'tum_dir',
+        '',
+        "Write each robot's estimate and ground truth in TUM format (robotN_estimate.tum, "
+        'robotN_ground_truth.tum: the metric samples, for evo_ape / evo_rpe) into this '
+        'directory at shutdown; empty: do not.',
+    ),
+    ParamSpec(
+        'bag_output',
+        '',
+        "Record what the evaluator reads (every robot's pose, schedule, ground_truth and "
+        'the landmarks) into a new rosbag2 MCAP bag at this path, at the header stamps; '
+        'empty: do not.',
     ),
     ParamSpec(
         'start_time_ns',

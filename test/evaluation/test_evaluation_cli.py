@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from dmv_sched.cli import main
@@ -113,3 +114,36 @@ def test_cli_refuses_a_bag_without_ground_truth(tmp_path, short_real, capsys):
     rc = main(['evaluate', '--bag', str(bag), '--schedulers', 'none', '--quiet'])
     assert rc == 1
     assert 'no ground truth; evaluation needs it' in capsys.readouterr().err
+
+
+def test_cli_writes_tum_files_per_run_for_evo(tmp_path):
+    from dmv_sched.io.tum import read_tum
+
+    rc = main(
+        [
+            'evaluate',
+            '--dataset',
+            'embedded',
+            '--start',
+            '600',
+            '--duration',
+            '10',
+            '--schedulers',
+            'none,sg:compact',
+            '--no-oracle',
+            '--quiet',
+            '--json',
+            str(tmp_path / 'r.json'),
+            '--tum-dir',
+            str(tmp_path / 'tum'),
+        ]
+    )
+    assert rc == 0
+    report = json.loads((tmp_path / 'r.json').read_text())
+    assert report['config']['tum_dir'] == str(tmp_path / 'tum')
+    for run in ('none_seed0', 'sg-compact_seed0'):
+        for r in range(1, 6):
+            t_est, est = read_tum(tmp_path / 'tum' / run / f'robot{r}_estimate.tum')
+            t_gt, gt = read_tum(tmp_path / 'tum' / run / f'robot{r}_ground_truth.tum')
+            assert t_est.tolist() == t_gt.tolist() and len(t_est) >= 95  # 10 s at 10 Hz
+            assert np.all(est[:, 2] == 0.0) and np.all(gt[:, 2] == 0.0)

@@ -41,7 +41,7 @@ PIP_ONLY_TEST = {'onnx'}
 #: ROS packages: the import name is the package name
 ROS_PACKAGES = {'rclpy', 'launch', 'launch_ros', 'ament_index_python'}
 #: the test tree's own helper modules
-TEST_LOCAL = {'dmv_reference', 'team_reference', 'conftest'}
+TEST_LOCAL = {'dmv_reference', 'team_reference', 'evo_check', 'conftest'}
 
 
 def _is_ros_package(name: str) -> bool:

@@ -1,13 +1,15 @@
 """Test peer: feeds robot 1 and impersonates a bad robot 3.
 
 Usage: peer_rogue.py MODE [SECONDS] with MODE one of nan_belief, non_pd_belief,
-clean (odometry only), flood (odometry plus thousands of bad metadata per second).
+clean (odometry only), flood (odometry plus thousands of bad metadata per second),
+good (a well-behaved robot 3: valid metadata and a belief where the measurement puts it).
 It publishes robot 1's odometry (50 Hz) and one ground-truth pose, robot 3's
 metadata (valid) plus metadata from a foreign id 42 and absurd traces, robot 1's
 measurements of robot 3 and of an unknown robot 9 (every 0.5 s), and serves
 /robot3/get_belief with a NaN state or a non-PD covariance. Exits by itself.
 """
 
+import math
 import sys
 import time
 
@@ -64,7 +66,7 @@ class Rogue(Node):
         od.twist.linear.x = 0.1
         self.odom.publish(od)
         bad = ((42, 0.01), (3, float('nan')), (3, -1.0), (3, 1e12), (3, 'position_cov'))
-        if self.k % 2:  # a bad one on odd ticks, the valid one on even ticks
+        if self.k % 2 and self.mode != 'good':  # a bad one on odd ticks, the valid one on even
             bad_id, bad_trace = bad[(self.k // 2) % len(bad)]
             rogue = TraceMetadata()
             stamp(rogue.header.stamp, t)
@@ -126,7 +128,10 @@ class Rogue(Node):
         b.agent_id = 3
         b.stamp = request.stamp
         b.form = Belief.FULL
-        if self.mode == 'nan_belief':
+        if self.mode == 'good':  # where robot 1 (0.1 m/s from the origin) sees it at 0.2 s
+            b.state = [0.02 + 2.0 * math.cos(0.3), 2.0 * math.sin(0.3), 0.0]
+            b.covariance = [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+        elif self.mode == 'nan_belief':
             b.state = [float('nan'), 0.0, 0.0]
             b.covariance = [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
         else:

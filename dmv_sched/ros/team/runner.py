@@ -117,6 +117,10 @@ def run_team_over_dds(args) -> TeamResult:
         'tracks_output': str(log_dir / 'tracks.npz'),
         'start_time_ns': t_start,
         'executor': args.executor,
+        'tum_dir': str(Path(args.tum_dir).resolve()) if getattr(args, 'tum_dir', None) else '',
+        'bag_output': (
+            str(Path(args.bag_output).resolve()) if getattr(args, 'bag_output', None) else ''
+        ),
     }
 
     def start_agent(r: int, name: str | None = None) -> None:

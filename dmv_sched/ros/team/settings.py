@@ -68,6 +68,8 @@ def runner_agent_parameters(
             'start_time_ns': t_start,
             'executor': args.executor,
             'publish_tf': False,
+            # a replay is meant to be watched: path and markers on (off on robots)
+            'publish_markers': True,
         }
     )
     return out

@@ -1,0 +1,70 @@
+"""A rosbag2 recorder for already-serialized messages (MCAP by default; rosbags, no rclpy).
+
+rosbags writes rosbag2 bags with the ``mcap`` storage plugin itself (the format ``ros2 bag``
+records by default on Jazzy, which Foxglove and ``ros2 bag play`` open), so no other MCAP
+library is needed. :class:`BagRecorder` takes CDR bytes as rclpy's ``serialize_message``
+gives them (the same encoding rosbags writes), opens a connection per topic on first use,
+and records each message at the time it is given (the evaluator gives header stamps, so the
+bag's time is message time, as in the bags :func:`dmv_sched.io.bag.write_bag` writes).
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections import Counter
+from pathlib import Path
+
+from dmv_sched.io.errors import BagError
+from dmv_sched.io.msgtypes import typestore
+
+__all__ = ['BagRecorder']
+
+
+class BagRecorder:
+    """Records (topic, type, time, CDR bytes) into a new bag at ``path``."""
+
+    def __init__(self, path: str | Path, storage: str = 'mcap') -> None:
+        """Create the bag (``path`` must not exist); BagError naming the path if it cannot."""
+        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f'bag output {str(self.path)!r} exists; remove it or choose another')
+        plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+        if storage not in plugins:
+            raise BagError(f'bag storage {storage!r} is not one of {sorted(plugins)}')
+        self._error = WriterError
+        self._store = typestore()
+        self._writer = Writer(self.path, version=8, storage_plugin=plugins[storage])
+        try:
+            self._writer.open()
+        except WriterError as err:
+            raise BagError(f'cannot create bag {str(self.path)!r}: {err}') from err
+        self._conns: dict[str, object] = {}
+        self.counts: Counter[str] = Counter()
+        self.closed = False
+
+    def write(self, topic: str, msgtype: str, t_ns: int, raw: bytes) -> None:
+        """Record one message (``msgtype`` as ``pkg/msg/Type``) at ``t_ns`` [ns]."""
+        conn = self._conns.get(topic)
+        if conn is None:
+            try:
+                conn = self._writer.add_connection(topic, msgtype, typestore=self._store)
+            except (self._error, KeyError) as err:
+                raise BagError(
+                    f'bag {str(self.path)!r}: topic {topic!r} ({msgtype}): {err}'
+                ) from err
+            self._conns[topic] = conn
+        self._writer.write(conn, int(t_ns), bytes(raw))
+        self.counts[topic] += 1
+
+    def close(self) -> dict[str, int]:
+        """Finish the bag (metadata.yaml written); messages per topic. Idempotent."""
+        if not self.closed:
+            self.closed = True
+            try:
+                self._writer.close()
+            except self._error as err:
+                shutil.rmtree(self.path, ignore_errors=True)
+                raise BagError(f'finishing bag {str(self.path)!r}: {err}') from err
+        return dict(self.counts)
