@@ -31,6 +31,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     ),
     'evaluate': ('dmv_sched.evaluation.cli_evaluate', 'compare schedulers with the offline engine'),
     'team': ('dmv_sched.ros.cli_team', 'run player, agents and evaluator over DDS'),
+    'render': ('dmv_sched.evaluation.render', 'draw a recorded replay (MCAP) as a PNG'),
     'demo': ('dmv_sched.cli_demo', 'the main job on the embedded default data'),
 }
 

@@ -58,6 +58,35 @@ class BagRecorder:
         self._writer.write(conn, int(t_ns), bytes(raw))
         self.counts[topic] += 1
 
+    def write_poses(self, topic: str, rows, frame_id: str) -> int:
+        """Record geometry_msgs/PoseStamped of (stamp ns, x, y, yaw) rows; how many.
+
+        For streams the caller holds as numbers anyway (the evaluator's ground truth): built
+        and serialized here, once, instead of re-serializing every message as it arrives.
+        """
+        import math
+
+        T = self._store.types
+        kind = 'geometry_msgs/msg/PoseStamped'
+        n = 0
+        for t, x, y, yaw in rows:
+            t = int(t)
+            msg = T[kind](
+                header=T['std_msgs/msg/Header'](
+                    stamp=T['builtin_interfaces/msg/Time'](sec=t // 10**9, nanosec=t % 10**9),
+                    frame_id=frame_id,
+                ),
+                pose=T['geometry_msgs/msg/Pose'](
+                    position=T['geometry_msgs/msg/Point'](x=float(x), y=float(y), z=0.0),
+                    orientation=T['geometry_msgs/msg/Quaternion'](
+                        x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0)
+                    ),
+                ),
+            )
+            self.write(topic, kind, t, self._store.serialize_cdr(msg, kind))
+            n += 1
+        return n
+
     def close(self) -> dict[str, int]:
         """Finish the bag (metadata.yaml written); messages per topic. Idempotent."""
         if not self.closed:

@@ -12,8 +12,9 @@ the replay: the player's ``replay_end``, then every robot's pose up to it, or at
 the full report is printed as one JSON line and written to ``output``.
 With ``tum_dir`` it also writes every robot's estimate and ground truth as TUM files (the
 metric samples, :mod:`dmv_sched.sim.trajectories`; evo reads them), and with ``bag_output``
-it records what it reads (pose, schedule, ground_truth of every robot, the latched
-``landmarks``) into an MCAP bag as it comes (:class:`dmv_sched.io.record.BagRecorder`).
+it records what it reads into an MCAP bag (:class:`dmv_sched.io.record.BagRecorder`):
+every robot's pose and schedule and the latched ``landmarks`` as they come (the bytes
+received, re-serialized), its ground truth at shutdown from the values kept.
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ class EvaluatorNode(StartupParameterNode):
             base=self.get_namespace(),
         )
         self.recorder = None
+        self.gt_frame = 'map'
         if p['bag_output']:
             from dmv_sched.io.record import BagRecorder
 
@@ -179,7 +181,6 @@ class EvaluatorNode(StartupParameterNode):
 
     def on_gt(self, r: int, msg: PoseStamped) -> None:
         """Record ground truth."""
-        self.record(f'/robot{r}/ground_truth', msg)
         q = msg.pose.orientation
         row = (
             convert.stamp_ns(msg.header.stamp),
@@ -188,8 +189,9 @@ class EvaluatorNode(StartupParameterNode):
             convert.quaternion_to_yaw(q.x, q.y, q.z, q.w),
         )
         self.gt[r].append(row)
+        self.gt_frame = msg.header.frame_id or 'map'
         if self.gt_paths is not None:
-            self.gt_paths.frame_id = msg.header.frame_id or 'map'
+            self.gt_paths.frame_id = self.gt_frame
             self.gt_paths.add(r, *row)
         self.counters['ground_truth'] += 1
 
@@ -324,6 +326,10 @@ def _final_report(node: EvaluatorNode) -> None:
         rows = write_team_tum(node.p['tum_dir'], node.tracks(), node._ground_truth)
         node.get_logger().info(f'TUM files in {node.p["tum_dir"]}: rows per robot {rows}')
     if node.recorder is not None:
+        # ground truth from the numbers kept (a replay's busiest stream: not re-serialized
+        # live); poses, decisions and the landmarks were recorded as they came
+        for r in node.team:
+            node.recorder.write_poses(f'/robot{r}/ground_truth', node.gt[r], node.gt_frame)
         counts = node.recorder.close()
         node.get_logger().info(f'bag {node.p["bag_output"]}: {sum(counts.values())} messages')
     if node.p['output']:
