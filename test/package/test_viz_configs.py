@@ -53,7 +53,7 @@ def test_rviz_config_names_the_real_topics_in_the_map_frame():
     # the nodes really publish those names (relative to the robot's namespace)
     src = (REPO / 'dmv_sched' / 'ros' / 'viz.py').read_text()
     assert "Path, 'path'" in src and "MarkerArray, 'markers'" in src
-    assert "f'robot{r}/ground_truth_path'" in src
+    assert "f'{ns}/ground_truth_path'" in src
 
 
 def test_foxglove_layout_names_the_real_topics():
