@@ -9,6 +9,7 @@ engine's decisions the agents made identically (same candidates, same choices). 
 per scheduler, the highest rate at which the ROS result is within 5% of the offline one.
 
     .venv/bin/python bench/bench_team.py [--rates 5,10,20,40] [--schedulers dnn,sg]
+        [--executor events|single_threaded]
 """
 
 import argparse
@@ -19,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 
-def run(scheduler: str, rate: float, duration: float) -> dict:
+def run(scheduler: str, rate: float, duration: float, executor: str = 'single_threaded') -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'team.json'
         res = subprocess.run(
@@ -35,6 +36,8 @@ def run(scheduler: str, rate: float, duration: float) -> dict:
                 '--duration',
                 str(duration),
                 '--compare',
+                '--executor',
+                executor,
                 '--json',
                 str(out),
                 '--log-dir',
@@ -71,6 +74,7 @@ def main() -> int:
     ap.add_argument('--rates', default='5,10,20,40')
     ap.add_argument('--schedulers', default='dnn,sg')
     ap.add_argument('--duration', type=float, default=60.0)
+    ap.add_argument('--executor', default='single_threaded', help='events or single_threaded')
     args = ap.parse_args()
     print(
         f'{"sched":6s} {"rate":>5s} {"RMSE ROS":>9s} {"offline":>8s} {"diff %":>7s} '
@@ -79,7 +83,7 @@ def main() -> int:
     best = {}
     for sched in args.schedulers.split(','):
         for rate in (float(r) for r in args.rates.split(',')):
-            r = run(sched, rate, args.duration)
+            r = run(sched, rate, args.duration, args.executor)
             if 'error' in r:
                 print(f'{sched:6s} {rate:5.0f}  failed: {r["error"]}')
                 continue

@@ -112,13 +112,14 @@ class AgentNode(StartupParameterNode):
         )
 
     def _setup_interfaces(self) -> None:
-        def sub(msg_type, topic, callback, qos):
+        def sub(msg_type, topic, callback, qos, **kw):
             return self.create_subscription(
-                msg_type, topic, callback, qos, qos_overriding_options=OVERRIDES
+                msg_type, topic, callback, qos, qos_overriding_options=OVERRIDES, **kw
             )
 
         cfg = self.cfg
-        sub(TwistStamped, 'odom_input', self.on_odom, INPUT_QOS)
+        # raw: the three fields are read from the CDR bytes (no message objects per readout)
+        sub(TwistStamped, 'odom_input', self.on_odom, INPUT_QOS, raw=True)
         sub(Odometry, 'odom', self.on_odometry_msg, INPUT_QOS)
         sub(RelativeMeasurementArray, 'measurements', self.on_meas, INPUT_QOS)
         sub(PoseWithCovarianceStamped, 'initialpose', self.on_initial_pose, POSE_INPUT_QOS)
@@ -166,14 +167,18 @@ class AgentNode(StartupParameterNode):
         self.create_timer(self.diagnostics_period, self.publish_diagnostics, clock=steady)
 
     # -- subscriptions -> runtime --------------------------------------------------------
-    def on_odom(self, msg: TwistStamped) -> None:
-        """Odometry readout (v, w) of a replay (TwistStamped): the motion model's noise."""
-        v, w = float(msg.twist.linear.x), float(msg.twist.angular.z)
+    def on_odom(self, raw: bytes) -> None:
+        """Odometry readout (v, w) of a replay (serialized TwistStamped): the model's noise."""
+        try:
+            t_ns, v, w = convert.twist_stamped_from_cdr(raw)
+        except convert.Rejected as err:
+            self.runtime.reject(err.reason, str(err))
+            return
         if not (math.isfinite(v) and math.isfinite(w)):
             self.runtime.reject('bad_odometry', f'odometry v={v!r} w={w!r} is not finite')
             return
         self.last_twist = (v, w, None)
-        self.runtime.push(convert.stamp_ns(msg.header.stamp), InputKind.ODOMETRY, (v, w))
+        self.runtime.push(t_ns, InputKind.ODOMETRY, (v, w))
 
     def on_odometry_msg(self, msg: Odometry) -> None:
         """nav_msgs/Odometry: its twist, with its covariance when use_odometry_covariance."""

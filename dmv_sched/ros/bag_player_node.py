@@ -54,6 +54,10 @@ from dmv_sched.ros.qos import CLOCK_QOS, LATCHED_QOS, STREAM_QOS, qos_from_bag
 SUMMARY = 'Replays a rosbag2 bag (MCAP or sqlite3) as ROS 2 topics with /clock, at a given rate.'
 
 
+#: a record due within this much wall time is published without sleeping [s]
+SLEEP_GRAIN_S = 0.002
+
+
 class PlayerError(DmvSchedError):
     """The bag cannot be played (missing, unreadable, or a type that cannot be published)."""
 
@@ -263,11 +267,16 @@ class BagPlayer(StartupParameterNode):
 
     @staticmethod
     def _sleep_until(target: float, stop: StopSignal) -> float:
-        """Sleep until monotonic ``target`` (or a stop); how late we already were [s]."""
+        """Sleep until monotonic ``target`` (or a stop); how late we already were [s].
+
+        A record due within ``SLEEP_GRAIN_S`` goes out at once: one wake-up serves the
+        records of a few ms (at 1x a wake-up per record was a quarter of the player's CPU).
+        """
         now = time.monotonic()
         if now >= target:
             return now - target
-        stop.sleep(target - now)
+        if target - now > SLEEP_GRAIN_S:
+            stop.sleep(target - now)
         return 0.0
 
     def _summary(self, wall0: float, lag_max: float, stopped: bool = False) -> dict:

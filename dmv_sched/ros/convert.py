@@ -64,6 +64,33 @@ def set_stamp(stamp, t_ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
 
 
+_CDR_ORDER = {0: '>', 1: '<'}  # encapsulation kind -> byte order (plain CDR, big / little)
+
+
+def twist_stamped_from_cdr(raw: bytes) -> tuple[int, float, float]:
+    """(stamp [ns], twist.linear.x [m/s], twist.angular.z [rad/s]) of a serialized TwistStamped.
+
+    Reads the three fields straight from the CDR bytes (what a ``raw=True`` subscription
+    gets) without building the six Python message objects of a deserialization. Layout
+    (XCDR1, offsets from the 4-byte encapsulation header): header.stamp sec int32 and
+    nanosec uint32 at 0 and 4; frame_id uint32 length L (with its NUL) at 8, then L bytes;
+    the twist's six doubles (linear x y z, angular x y z) from the next multiple of 8.
+    Raises :class:`Rejected` (reason ``bad_odometry``) for bytes that are not that.
+    """
+    import struct
+
+    try:
+        order = _CDR_ORDER[raw[1]]
+        sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
+        at = 4 + ((12 + n + 7) & ~7)
+        v, w = struct.unpack_from(order + 'd32xd', raw, at)
+    except (IndexError, KeyError, struct.error) as err:
+        raise Rejected(
+            'bad_odometry', f'odometry of {len(raw)} bytes is not a CDR TwistStamped ({err})'
+        ) from err
+    return sec * 1_000_000_000 + nsec, v, w
+
+
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """Rotation about z by ``yaw`` as (x, y, z, w)."""
     return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))

@@ -339,3 +339,26 @@ def test_the_odometry_output_carries_the_estimate_and_the_last_twist():
     tc = np.array(m.twist.covariance).reshape(6, 6)
     assert (tc[0, 0], tc[5, 5], np.count_nonzero(tc)) == (0.01, 0.02, 2)
     assert (m.twist.twist.linear.x, m.twist.twist.angular.z) == (0.3, 0.1)
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'abc', 'odom', 'base_link', 'x' * 13])
+def test_twist_stamped_fields_read_from_cdr_match_the_deserialized_message(frame_id):
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(len(frame_id))
+    m = TwistStamped()
+    m.header.frame_id = frame_id
+    m.header.stamp.sec, m.header.stamp.nanosec = 1248444825, 99_000_001
+    m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = rng.normal(size=3).tolist()
+    m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = rng.normal(size=3).tolist()
+    t_ns, v, w = convert.twist_stamped_from_cdr(serialize_message(m))
+    assert t_ns == convert.stamp_ns(m.header.stamp)
+    assert (v, w) == (m.twist.linear.x, m.twist.angular.z)
+
+
+@pytest.mark.parametrize('raw', [b'', b'\x00\x01\x00\x00\x01', b'\x00\x07\x00\x00' + bytes(60)])
+def test_bytes_that_are_not_a_twist_stamped_are_rejected_as_bad_odometry(raw):
+    with pytest.raises(convert.Rejected, match='not a CDR TwistStamped') as err:
+        convert.twist_stamped_from_cdr(raw)
+    assert err.value.reason == 'bad_odometry'
