@@ -62,6 +62,8 @@ def run(scheduler: str, rate: float, duration: float, executor: str = 'single_th
         'ros_rmse': rep['ros']['rmse_position_m'],
         'off_rmse': rep['offline']['rmse_position_m'],
         'failed': rep['ros']['failed_requests'],
+        'cpu_ros': rep['ros'].get('sched_cpu_us_per_decision') or float('nan'),
+        'cpu_off': rep['offline'].get('sched_cpu_us_per_decision') or float('nan'),
         'prop_p50': worst('propagation', 'p50'),
         'prop_p99': worst('propagation', 'p99'),
         'step_p50': worst('measurement_step', 'p50'),
@@ -78,7 +80,8 @@ def main() -> int:
     args = ap.parse_args()
     print(
         f'{"sched":6s} {"rate":>5s} {"RMSE ROS":>9s} {"offline":>8s} {"diff %":>7s} '
-        f'{"same %":>7s} {"failed":>6s} {"prop p50/p99 ms":>16s} {"step p50/p99 ms":>16s}'
+        f'{"same %":>7s} {"failed":>6s} {"prop p50/p99 ms":>16s} {"step p50/p99 ms":>16s} '
+        f'{"sched CPU us ROS/offline":>24s}'
     )
     best = {}
     for sched in args.schedulers.split(','):
@@ -91,7 +94,8 @@ def main() -> int:
                 f'{sched:6s} {rate:5.0f} {r["ros_rmse"]:9.4f} {r["off_rmse"]:8.4f} '
                 f'{100 * r["diff"]:7.2f} {100 * r["agree"]:7.1f} {r["failed"]:6d} '
                 f'{r["prop_p50"]:7.3f}/{r["prop_p99"]:<8.3f} '
-                f'{r["step_p50"]:7.2f}/{r["step_p99"]:<8.2f}',
+                f'{r["step_p50"]:7.2f}/{r["step_p99"]:<8.2f} '
+                f'{r["cpu_ros"]:10.1f}/{r["cpu_off"]:<10.1f}',
                 flush=True,
             )
             if r['diff'] < 0.05:
