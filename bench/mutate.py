@@ -1330,13 +1330,14 @@ def _index(cov: dict) -> dict[str, dict[int, list[str]]]:
     return out
 
 
-def _func_spans(tree: ast.AST) -> dict[str, tuple[int, int]]:
+def _func_spans(tree: ast.AST) -> dict[str, tuple[int, int, int]]:
+    """qualified name -> (first line with decorators, last line, first line of the body)."""
     spans = {}
     parents = _parents(tree)
     for node in ast.walk(tree):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             start = min([node.lineno] + [d.lineno for d in node.decorator_list])
-            spans[_qualname(node, parents)] = (start, node.end_lineno)
+            spans[_qualname(node, parents)] = (start, node.end_lineno, node.body[0].lineno)
     return spans
 
 
@@ -1350,7 +1351,13 @@ def select_tests(m: Mutant, index: dict, spans: dict) -> list[str] | None:
     lo, hi = m.span
     chosen = {t for ln in range(lo, hi + 1) for t in lines.get(ln, ())}
     if not chosen and m.func != '<module>' and m.func in spans:
-        return None
+        # a def line (a default value) is never a line event, and a decorated function's
+        # call event names its first decorator: take the tests that ran the function
+        flo, fhi, body = spans[m.func]
+        if lo >= body:  # a statement of the body that no test ran
+            return None
+        chosen = {t for ln in range(flo, fhi + 1) for t in lines.get(ln, ())}
+        return sorted(chosen) or None
     if not chosen:
         chosen = {t for ts in lines.values() for t in ts}
     return sorted(chosen)
@@ -1432,6 +1439,24 @@ def stages(m: Mutant, tests: list[str]) -> list[list[str]]:
     return [s for s in (first, rest) if s]
 
 
+def _by_file(m: Mutant, tests: list[str]) -> list[list[str]]:
+    """The stages; node ids (a call-trace selection) one test file at a time.
+
+    Each file is collected only when the files before it passed: most mutants die in the
+    first one, and collecting one file costs a fraction of collecting all the selected.
+    """
+    out = []
+    for stage in stages(m, tests):
+        if not all('::' in t for t in stage):
+            out.append(stage)
+            continue
+        files: dict[str, list[str]] = {}
+        for t in stage:
+            files.setdefault(t.split('::', 1)[0], []).append(t)
+        out += list(files.values())
+    return out
+
+
 def start_mutant(m: Mutant, tests: list[str]) -> int:
     """Fork a child running ``tests`` (in stages, stopping at a failure) against ``m``."""
     if m.site is not None:
@@ -1444,7 +1469,7 @@ def start_mutant(m: Mutant, tests: list[str]) -> int:
         import pytest
 
         sys.meta_path.insert(0, _Finder(m.module, str(REPO / m.path), code))
-        for stage in stages(m, tests):
+        for stage in _by_file(m, tests):
             rc = int(pytest.main(_pytest_args(stage, ['-x', '-p', 'no:randomly'])))
             if rc not in (0, 5):  # 5: every test of the stage deselected
                 return rc

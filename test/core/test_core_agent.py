@@ -237,3 +237,43 @@ def test_awaited_is_the_start_up_rule():
     assert not board.awaited(3, t, age)  # heard from, silent for 3 s > 2 s: stopped
     board.clear()
     assert board.awaited(3, t, age) and not board.awaited(3, t, age, running=False)
+
+
+def test_reset_forgets_history_and_restarts_from_the_prior():
+    core = AgentCore(AgentConfig(1, (1, 2, 3)), Belief(np.zeros(3), np.eye(3) * 0.01, 10**9))
+    core.on_odometry(2 * 10**9, 1.0, 0.0)
+    core.on_odometry(3 * 10**9, 1.0, 0.0)  # 1 m along x from 2 s to 3 s
+    assert core.belief.x[0] == pytest.approx(1.0)
+    prior = Belief(np.array([5.0, 6.0, 0.5]), np.eye(3) * 0.2, 1 * 10**9)
+    core.reset(prior, 'time_jump')
+    assert core.counters['reset_time_jump'] == 1
+    assert core.belief is prior and core.stamp_ns == 10**9
+    assert core.belief_at(3 * 10**9).x[0] == pytest.approx(5.0)  # no readout held any more
+    core.reset(prior, 'time_jump')
+    assert core.counters['reset_time_jump'] == 2
+
+
+def test_a_prior_without_a_stamp_starts_at_the_first_event_and_holds_from_there():
+    core = AgentCore(AgentConfig(1, (1, 2, 3)), Belief(np.zeros(3), np.eye(3) * 0.01, 0))
+    core.on_odometry(4 * 10**9, 1.0, 0.0)  # the start: stamped here, readout held from here
+    assert core.stamp_ns == 4 * 10**9 and core.belief.x[0] == 0.0
+    core.on_odometry(6 * 10**9, 0.0, 0.0)  # 2 s at 1 m/s
+    assert core.belief.x[0] == pytest.approx(2.0)
+
+
+def test_metadata_board_clear_forgets_every_teammate():
+    board = MetadataBoard()
+    board.add(md(2, 100))
+    board.add(md(3, 100))
+    board.clear()
+    assert len(board) == 0 and board.view(200) == {}
+    assert board.add(md(2, 50))  # an older stamp than before is new again
+
+
+def test_final_trace_is_the_last_update_or_the_prior():
+    from dmv_sched.core.agent import StepReport
+
+    rep = StepReport(10, 3.0)
+    assert rep.final_trace == 3.0
+    rep.traces += [2.5, 2.0]
+    assert rep.final_trace == 2.0

@@ -266,3 +266,20 @@ def test_u_star_is_the_root_of_phi_prime_to_1e_10():
         worst = max(worst, abs(u - ref) / ref)
     assert n_iter > 150
     assert worst <= 1e-10, worst
+
+
+@pytest.mark.parametrize('m', [0, 3, om.VECTOR_MIN_CANDIDATES + 2])
+def test_omega_star_batch_is_the_scalar_omega_star_of_each_candidate(m):
+    """omega_star_batch for no, a few (the loop driver) and many (vectorized) candidates."""
+    pencils = [random_pencil(500 + k, -1.0, -1.0 + (k % 3), -2.0) for k in range(m)]
+    A = np.array([p[2] for p in pencils]).reshape(m, 2, 2)
+    B = np.array([p[1] @ p[0] @ p[1].T for p in pencils]).reshape(m, 2, 2)
+    B = 0.5 * (B + B.transpose(0, 2, 1))
+    R = np.array([p[3] for p in pencils]).reshape(m, 2, 2)
+    omegas, n = om.omega_star_batch(A, B, R)
+    assert omegas.shape == (m,) and n.shape == (m,) and n.dtype == np.int64
+    want = [om.omega_star(A[k], B[k], R[k]) for k in range(m)]
+    np.testing.assert_array_equal(omegas, [w for w, _ in want])
+    np.testing.assert_array_equal(n, [e for _, e in want])
+    if m:
+        assert (omegas < 1.0).any() and (omegas > 1.0 / 3.0).all()
