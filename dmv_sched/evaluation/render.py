@@ -102,7 +102,7 @@ def render(
     replay: Replay,
     out: str | Path,
     ellipse_every_s: float = 10.0,
-    links_every_s: float = 2.0,
+    links_every_s: float = 5.0,
     title: str = '',
 ) -> Path:
     """Draw ``replay`` into the PNG ``out``; the path written."""
@@ -124,7 +124,7 @@ def render(
             b = replay.position_at(j, t)
             if a is not None and b is not None:
                 colour = COLOURS[(r - 1) % len(COLOURS)]
-                ax.plot([a[0], b[0]], [a[1], b[1]], color=colour, lw=0.7, alpha=0.45, zorder=1)
+                ax.plot([a[0], b[0]], [a[1], b[1]], color=colour, lw=0.6, alpha=0.35, zorder=1)
                 n_links += 1
         last_link[r] = t
     for r in sorted(replay.poses):
@@ -194,9 +194,9 @@ def add_parser(subparsers, name: str, help_text: str):
     p.add_argument(
         '--links-every',
         type=float,
-        default=2.0,
+        default=5.0,
         metavar='S',
-        help="a robot's chosen-teammate links at most every S seconds (default 2)",
+        help="a robot's chosen-teammate links at most every S seconds (default 5)",
     )
     p.add_argument('--title', default='', help='figure title (default: a summary)')
     return p
