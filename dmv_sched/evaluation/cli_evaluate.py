@@ -118,6 +118,13 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str, help_text: str
         help="write each run's per-robot estimate and ground truth as TUM files into "
         'DIR/<scheduler>_seed<k>/ (robotN_estimate.tum, robotN_ground_truth.tum; for evo)',
     )
+    p.add_argument(
+        '--bag-output',
+        metavar='DIR',
+        default=None,
+        help='write each run as an MCAP bag DIR/<scheduler>_seed<k>/ (poses, ground truth, '
+        'decisions, landmarks; dmv-sched render draws it)',
+    )
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     return p
 
@@ -287,6 +294,7 @@ def run(args: argparse.Namespace) -> int:
         oracle=not args.no_oracle,
         jobs=args.jobs,
         tum_dir=args.tum_dir,
+        bag_output=args.bag_output,
     )
     ds = _load(args)
     from dmv_sched.evaluation.compare import check_ground_truth

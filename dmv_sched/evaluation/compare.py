@@ -153,6 +153,8 @@ class Comparison:
         tum_dir: write each run's per-robot estimate and ground truth as TUM files into
             ``tum_dir/<scheduler>_seed<k>/`` (:func:`dmv_sched.sim.trajectories.write_team_tum`;
             ':' of a label becomes '-'); None: do not.
+        bag_output: write each run as an MCAP bag ``bag_output/<scheduler>_seed<k>/``
+            (:func:`dmv_sched.sim.trajectories.write_team_bag`; ``dmv-sched render``).
     """
 
     schedulers: tuple[str, ...]
@@ -170,6 +172,7 @@ class Comparison:
     oracle: bool = True
     jobs: int = 1
     tum_dir: str | None = None
+    bag_output: str | None = None
 
     def __post_init__(self) -> None:
         """Validate names and counts, naming the bad value."""
@@ -296,6 +299,12 @@ def _run_one(job: tuple[str, int]) -> dict:
 
         run_dir = Path(spec.tum_dir) / f'{name.replace(":", "-")}_seed{seed}'
         write_team_tum(run_dir, res.tracks, dataset.ground_truth_at)
+    if spec.bag_output:
+        from pathlib import Path
+
+        from dmv_sched.sim.trajectories import write_team_bag
+
+        write_team_bag(Path(spec.bag_output) / f'{name.replace(":", "-")}_seed{seed}', dataset, res)
     series = res.metrics.get('series', {})
     out = {
         'scheduler': name,

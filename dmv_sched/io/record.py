@@ -87,6 +87,92 @@ class BagRecorder:
             n += 1
         return n
 
+    def write_pose_covariances(self, topic: str, stamps_ns, x, P, frame_id: str) -> int:
+        """Record PoseWithCovarianceStamped of states x (n, 3) and covariances P (n, 3, 3).
+
+        The 6x6 layout of the agent's ``pose``: x, y, yaw at rows/columns 0, 1, 5.
+        """
+        import math
+
+        import numpy as np
+
+        T = self._store.types
+        kind = 'geometry_msgs/msg/PoseWithCovarianceStamped'
+        idx = (0, 1, 5)
+        for t, xs, Ps in zip(stamps_ns, x, P, strict=True):
+            t = int(t)
+            cov = np.zeros(36)
+            for a in range(3):
+                for b in range(3):
+                    cov[6 * idx[a] + idx[b]] = float(Ps[a][b])
+            yaw = float(xs[2])
+            pose = T['geometry_msgs/msg/Pose'](
+                position=T['geometry_msgs/msg/Point'](x=float(xs[0]), y=float(xs[1]), z=0.0),
+                orientation=T['geometry_msgs/msg/Quaternion'](
+                    x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0)
+                ),
+            )
+            msg = T[kind](
+                header=self._header(t, frame_id),
+                pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=cov),
+            )
+            self.write(topic, kind, t, self._store.serialize_cdr(msg, kind))
+        return len(stamps_ns)
+
+    def write_decision(
+        self,
+        topic: str,
+        t_ns: int,
+        robot: int,
+        candidates,
+        chosen,
+        prior_trace: float,
+        achieved_trace: float,
+        frame_id: str,
+    ) -> None:
+        """Record a dmv_sched_interfaces/ScheduleDecision with the fields an engine run has."""
+        import numpy as np
+
+        kind = 'dmv_sched_interfaces/msg/ScheduleDecision'
+        u16 = np.zeros(0, np.uint16)
+        msg = self._store.types[kind](
+            header=self._header(int(t_ns), frame_id),
+            agent_id=int(robot),
+            scheduler='',
+            candidates=np.array(candidates, np.uint16),
+            candidate_trace=np.zeros(0),
+            merit=np.zeros(0),
+            requested=np.array(chosen, np.uint16),
+            chosen=np.array(chosen, np.uint16),
+            achieved_trace=np.array([achieved_trace], float),
+            prior_trace=float(prior_trace),
+            failed=u16,
+            failed_reasons=[],
+            gated=u16,
+            payload_floats=0,
+            payload_bytes=0,
+            overhead_bytes=0,
+            sched_cpu_us=0.0,
+            step_wall_ms=0.0,
+        )
+        self.write(topic, kind, int(t_ns), self._store.serialize_cdr(msg, kind))
+
+    def write_message(self, topic: str, msgtype: str, t_ns: int, msg) -> None:
+        """Record a rosbags message object."""
+        self.write(topic, msgtype, int(t_ns), self._store.serialize_cdr(msg, msgtype))
+
+    @property
+    def store(self):
+        """The typestore messages are built with."""
+        return self._store
+
+    def _header(self, t: int, frame_id: str):
+        T = self._store.types
+        return T['std_msgs/msg/Header'](
+            stamp=T['builtin_interfaces/msg/Time'](sec=t // 10**9, nanosec=t % 10**9),
+            frame_id=frame_id,
+        )
+
     def close(self) -> dict[str, int]:
         """Finish the bag (metadata.yaml written); messages per topic. Idempotent."""
         if not self.closed:

@@ -25,7 +25,7 @@ import numpy as np
 from dmv_sched.io.tum import write_tum
 from dmv_sched.sim.metrics import GroundTruth, Track
 
-__all__ = ['estimate_file', 'ground_truth_file', 'write_team_tum']
+__all__ = ['estimate_file', 'ground_truth_file', 'write_team_bag', 'write_team_tum']
 
 
 def estimate_file(directory: str | Path, robot: int) -> Path:
@@ -68,3 +68,43 @@ def write_team_tum(
             comment=note.format('ground truth'),
         )
     return out
+
+
+def write_team_bag(path: str | Path, dataset, result) -> dict[str, int]:
+    """An engine run as an MCAP bag with the evaluator's layout (``dmv-sched render`` draws it).
+
+    ``/robotN/pose`` (PoseWithCovarianceStamped at each distinct belief stamp of the metric
+    grid), ``/robotN/ground_truth`` (the dataset's, within the run's span),
+    ``/robotN/schedule`` (ScheduleDecision with the fields an engine decision has: candidates,
+    chosen, prior and achieved trace) and ``/landmarks``. Returns messages per topic.
+    """
+    from dmv_sched.io.bag import WORLD_FRAME, _landmark_cloud
+    from dmv_sched.io.record import BagRecorder
+
+    rec = BagRecorder(path)
+    t_lo = min(int(tr.stamp_ns[0]) for tr in result.tracks.values() if len(tr.stamp_ns))
+    t_hi = max(int(tr.stamp_ns[-1]) for tr in result.tracks.values() if len(tr.stamp_ns))
+    for rid, tr in sorted(result.tracks.items()):
+        _, first = np.unique(tr.stamp_ns, return_index=True)
+        rec.write_pose_covariances(
+            f'/robot{rid}/pose', tr.stamp_ns[first], tr.x[first], tr.P[first], WORLD_FRAME
+        )
+        r = dataset.robots[rid]
+        keep = (r.gt_t_ns >= t_lo) & (r.gt_t_ns <= t_hi)
+        rows = zip(r.gt_t_ns[keep], r.gt_x[keep], r.gt_y[keep], r.gt_yaw[keep], strict=True)
+        rec.write_poses(f'/robot{rid}/ground_truth', rows, WORLD_FRAME)
+    for d in result.decisions:
+        rec.write_decision(
+            f'/robot{d.robot}/schedule',
+            d.stamp_ns,
+            d.robot,
+            d.candidate_ids or [],
+            d.chosen,
+            d.prior_trace,
+            d.achieved_trace,
+            WORLD_FRAME,
+        )
+    if dataset.landmarks:
+        cloud = _landmark_cloud(rec.store, dataset.landmarks, t_lo)
+        rec.write_message('/landmarks', 'sensor_msgs/msg/PointCloud2', t_lo, cloud)
+    return rec.close()

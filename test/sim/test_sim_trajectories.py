@@ -45,3 +45,27 @@ def test_evo_ape_on_an_engine_run_equals_rmse_position_per_robot(short_synth, tm
         )
         assert theirs == pytest.approx(ours, rel=0.01), (rid, theirs, ours)
         assert theirs == pytest.approx(ours, rel=1e-9)  # the very samples: equal to rounding
+
+
+def test_an_engine_run_as_an_mcap_bag_that_render_reads(short_synth, tmp_path):
+    from dmv_sched.evaluation.render import read_replay
+    from dmv_sched.sim.trajectories import write_team_bag
+
+    res = run_team(short_synth, EngineConfig(scheduler='sg', q=2, seed=0, landmarks_for=(1, 2)))
+    counts = write_team_bag(tmp_path / 'run', short_synth, res)
+    replay = read_replay(tmp_path / 'run')
+    assert counts['/landmarks'] == 1 and len(replay.landmarks) == 15
+    assert (
+        len(replay.decisions)
+        == len(res.decisions)
+        == sum(v for k, v in counts.items() if k.endswith('/schedule'))
+    )
+    d = res.decisions[0]
+    assert (d.stamp_ns, d.robot, d.chosen) in replay.decisions
+    for rid, tr in res.tracks.items():
+        stamps = np.unique(tr.stamp_ns)
+        assert replay.poses[rid].shape == (len(stamps), 6)
+        k = int(np.searchsorted(tr.stamp_ns, stamps[-1]))
+        np.testing.assert_allclose(replay.poses[rid][-1, 1:3], tr.x[k, :2])
+        np.testing.assert_allclose(replay.poses[rid][-1, 3:], tr.P[k, [0, 0, 1], [0, 1, 1]])
+        assert len(replay.truth[rid]) > 0
