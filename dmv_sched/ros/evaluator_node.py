@@ -8,7 +8,7 @@ RMSE, 3-DOF NEES and its fraction inside the 95% band, and per decision the
 payload numbers/bytes, belief requests, failures and scheduling CPU. A live line
 goes to the log every ``report_period``; at shutdown (SIGINT, SIGTERM, or by itself after
 the replay: the player's ``replay_end``, then every robot's pose up to it, or at most
-``quiet_time`` without a pose or decision)
+``quiet_time`` without a pose, decision or ground truth)
 the full report is printed as one JSON line and written to ``output``.
 With ``tum_dir`` it also writes every robot's estimate and ground truth as TUM files (the
 metric samples, :mod:`dmv_sched.sim.trajectories`; evo reads them), and with ``bag_output``
@@ -136,9 +136,9 @@ class EvaluatorNode(StartupParameterNode):
     def check_finished(self) -> None:
         """After the replay's end: report and exit once the agents are done.
 
-        Done: every robot's pose has reached the end and nothing came for
-        :data:`DONE_QUIET_S` (the last decisions), or nothing came for ``quiet_time`` (an
-        agent that stopped early).
+        Done: every robot's pose has reached the end and nothing (pose, decision, ground
+        truth) came for :data:`DONE_QUIET_S`, or nothing came for ``quiet_time`` (an agent
+        that stopped early).
         """
         if self.replay_end_ns is None or STOP:
             return
@@ -180,7 +180,13 @@ class EvaluatorNode(StartupParameterNode):
         self.first_stamp = self.first_stamp or t
 
     def on_gt(self, r: int, msg: PoseStamped) -> None:
-        """Record ground truth."""
+        """Record ground truth (input: the evaluator is not done while it still arrives).
+
+        Ground truth is the busiest stream (~75 Hz per robot, 5x in a replay): on a loaded
+        machine a backlog of it can outlast the poses, and a report written while it still
+        arrives judges the estimate on a part of the window.
+        """
+        self.last_input_wall = time.monotonic()
         q = msg.pose.orientation
         row = (
             convert.stamp_ns(msg.header.stamp),
