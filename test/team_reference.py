@@ -9,25 +9,46 @@ that dead reckoning alone meets on these windows.
 
 from __future__ import annotations
 
+import functools
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 
 def engine_summary(rep: dict, scheduler: str) -> dict:
     """The offline engine's summary on the bag of team report ``rep``, with ``scheduler``."""
+    s = rep['settings']
+    bag = Path(rep['bag'])
+    key = (
+        str(bag),
+        bag.stat().st_mtime_ns if bag.exists() else 0,
+        scheduler,
+        s['q'],
+        ','.join(str(r) for r in s['landmarks_for']),
+        s['metadata_variant'],
+        s['belief_form'],
+        s['metadata_rate'],
+    )
+    return _engine_summary(key)
+
+
+@functools.cache
+def _engine_summary(key: tuple) -> dict:
+    """One offline run per bag and settings in a session: the fault tests of one window
+    (lossy 10 %, 30 %, delayed) share their clean and ``none`` references."""
     from dmv_sched.io.bag import read_bag
     from dmv_sched.ros.team.report import offline_reference
 
-    s = rep['settings']
+    bag, _, scheduler, q, landmarks_for, metadata_variant, belief_form, metadata_rate = key
     args = SimpleNamespace(
         scheduler=scheduler,
-        q=s['q'],
-        landmarks_for=','.join(str(r) for r in s['landmarks_for']),
-        metadata_variant=s['metadata_variant'],
-        belief_form=s['belief_form'],
-        metadata_rate=s['metadata_rate'],
+        q=q,
+        landmarks_for=landmarks_for,
+        metadata_variant=metadata_variant,
+        belief_form=belief_form,
+        metadata_rate=metadata_rate,
     )
-    summary, _ = offline_reference(read_bag(rep['bag']), args)
+    summary, _ = offline_reference(read_bag(bag), args)
     return summary
 
 

@@ -54,11 +54,10 @@ def team(procs, tmp_path, *args: str) -> dict:
     return json.loads(out.read_text())
 
 
-# One rerun, cause understood: failed_requests == 0 and the 5% RMSE match need every
-# GetBelief answered within belief_timeout (1 s wall) and every step's metadata within
-# metadata_wait (0.5 s wall); seven processes at 5x on a shared 2-core machine can starve
-# one agent longer than that (counted as belief_timeouts / metadata_wait_timeouts in
-# rep['agents']). A wrong result fails both runs; the summary counts the reruns.
+# One rerun, the cause measured but not removed: at load ~12 on 2 cores (2026-12-19) the
+# evaluator's host received 6,212 of the 10,293 ground-truth samples (every agent all of
+# its odometry), so the 5% RMSE match judged a part of the window and failed without a
+# rerun (test_ros_team.py says more). A wrong result fails both runs.
 @pytest.mark.flaky(reruns=1)
 def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
     before = leftovers()

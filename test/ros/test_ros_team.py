@@ -13,16 +13,16 @@ import sys
 import pytest
 from team_reference import pooled_rmse, references
 
-# One rerun per test; the cause is understood. The agents' choices depend on DDS timing
-# only through two wall-clock waits of the agent node: metadata_wait (0.5 s: a step at t
-# waits that long for each live teammate's metadata stamped at or after t, then goes on
-# with what it has) and belief_timeout (1 s per GetBelief). Seven Python processes at 5x
-# on a shared 2-core machine: an agent starved for longer than that starts a step with
-# an older or missing teammate metadata (counted as metadata_wait_timeouts) or drops a
-# candidate on a timeout (belief_timeouts), so decision_agreement dips below 0.9 or
-# failed_timeout > 0 while the estimate is right. A wrong result fails both runs; the
-# terminal summary prints the number of reruns ('dmv_sched: N reruns'), and the
-# agreement assertion prints the wait counters.
+# One rerun per test, the cause measured but not removed. The agents make the offline
+# engine's choices (their waits in a replay are 3.0 / 2.0 / 4.0 s wall, the streams keep
+# 20000 samples); what a loaded machine still breaks is the evaluator's view: at load
+# ~12 on 2 cores (2026-12-19) the evaluator received 6,353 of the 20,149 ground-truth
+# samples the player sent (about 1,250 per robot), while every agent received all of its
+# odometry, so the RMSE was judged on a third of the grid times and came out 23% off the
+# offline engine's (three match tests and the time-jump test failed without a rerun; the
+# evaluator waiting for its ground-truth input did not change the count). A wrong
+# estimate fails both runs; the summary prints the number of reruns ('dmv_sched: N
+# reruns') and the agreement assertion the wait counters.
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.flaky(reruns=1)]
 
 DMV = [sys.executable, '-m', 'dmv_sched.cli']

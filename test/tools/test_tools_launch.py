@@ -25,7 +25,9 @@ from dmv_sched.ros.team.report import decision_agreement
 from .conftest import ROS2
 
 # Seven Python processes on two shared cores: one retry for timing (a wrong result fails
-# twice); the assertions are on results, not on wall time.
+# twice); the assertions are on results, not on wall time. The launch-vs-team comparison
+# gives the launch the replay's wall-clock waits (replay_waits); at load ~12 (2026-12-19)
+# it and the bad-bag test still failed without a rerun, so the marker stays.
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.flaky(reruns=1)]
 
 RATE = '2.0'
@@ -55,9 +57,25 @@ def assert_clean(text: str, nodes: int = NODES) -> None:
     assert 'process has died' not in text, text[-4000:]
 
 
+def replay_waits(tmp_path: Path) -> list[str]:
+    """Launch arguments giving the agents the wall-clock waits ``dmv-sched team`` replays with.
+
+    A robot waits 0.5 s for a teammate's metadata and 1 s for a belief (config/agent.yaml);
+    a replay faster than real time on a shared machine can starve an agent longer, and it
+    then decides without that teammate, so its decisions would depend on the machine's load.
+    ``dmv-sched team`` waits 3.0 / 2.0 / 4.0 s (metadata, belief prediction, belief
+    timeout): with the same waits the launch makes the same decisions on a loaded machine.
+    """
+    text = (Path(__file__).resolve().parents[2] / 'config' / 'agent.yaml').read_text()
+    assert text.count('metadata_wait: 0.5') == 1
+    params = tmp_path / 'agent_replay.yaml'
+    params.write_text(text.replace('metadata_wait: 0.5', 'metadata_wait: 3.0'))
+    return [f'params_file:={params}', 'belief_timeout:=4.0', 'belief_wait:=2.0']
+
+
 def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(runs, tmp_path, short_bag):
     out = tmp_path / 'launch.json'
-    run = runs(launch(short_bag, out), tmp_path / 'launch.log')
+    run = runs(launch(short_bag, out, *replay_waits(tmp_path)), tmp_path / 'launch.log')
     assert run.wait(timeout=300) == 0, run.text()[-4000:]
     text = run.text()
     assert_clean(text)
