@@ -66,7 +66,10 @@ def waits(rep: dict) -> dict:
     ],
 )
 def test_team_matches_offline_engine(procs, tmp_path, scheduler, variant):
-    rep = team(procs, tmp_path, '--scheduler', scheduler, *variant, '--compare')
+    # the dnn run also writes what evo reads and the MCAP of its outputs (issue 14)
+    outputs = ('--tum-dir', str(tmp_path / 'tum'), '--bag-output', str(tmp_path / 'out.mcap'))
+    extra = outputs if scheduler == 'dnn' else ()
+    rep = team(procs, tmp_path, '--scheduler', scheduler, *variant, '--compare', *extra)
     ros, off = rep['ros'], rep['offline']
     # accuracy: team position RMSE within 5% of the offline engine on the same bag
     assert rep['rmse_relative_difference'] < 0.05, (
@@ -86,6 +89,40 @@ def test_team_matches_offline_engine(procs, tmp_path, scheduler, variant):
     assert ros['bytes_per_step'] == pytest.approx(off['bytes_per_step'], rel=0.05)
     assert rep['player']['messages'] > 40000
     shutil.rmtree(tmp_path / 'logs', ignore_errors=True)
+    if extra:
+        evo_agrees_and_the_bag_holds_the_run(tmp_path, ros)
+
+
+def evo_agrees_and_the_bag_holds_the_run(tmp_path, ros: dict) -> None:
+    """evo_ape on the evaluator's TUM files = its rmse_position_m; the MCAP has the run."""
+    from collections import Counter
+
+    from evo_check import evo_ape_rmse
+    from rosbags.rosbag2 import Reader
+
+    tum = tmp_path / 'tum'
+    for rid, figures in sorted(ros['per_robot'].items()):
+        theirs = evo_ape_rmse(
+            tum / f'robot{rid}_ground_truth.tum',
+            tum / f'robot{rid}_estimate.tum',
+            tmp_path / f'ape{rid}.zip',
+        )
+        assert theirs == pytest.approx(figures['rmse_position_m'], rel=0.01), (rid, theirs)
+    assert 'storage_identifier: mcap' in (tmp_path / 'out.mcap' / 'metadata.yaml').read_text()
+    with Reader(tmp_path / 'out.mcap') as reader:
+        counts = Counter(c.topic for c, _, _ in reader.messages())
+        types = {c.topic: c.msgtype for c in reader.connections}
+    assert counts['/landmarks'] == 1 and types['/landmarks'] == 'sensor_msgs/msg/PointCloud2'
+    poses = sum(counts[f'/robot{r}/pose'] for r in range(1, 6))
+    assert poses == ros['counters']['poses'] > 2000  # 5 robots, 60 s at 10 Hz: 3000 sent
+    decisions = sum(counts[f'/robot{r}/schedule'] for r in range(1, 6))
+    assert decisions == ros['decisions'] and types['/robot1/schedule'] == (
+        'dmv_sched_interfaces/msg/ScheduleDecision'
+    )
+    assert (
+        sum(counts[f'/robot{r}/ground_truth'] for r in range(1, 6))
+        == ros['counters']['ground_truth']
+    )
 
 
 def test_killed_agent_is_skipped_and_the_run_completes(procs, tmp_path):
