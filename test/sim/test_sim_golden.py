@@ -9,6 +9,14 @@ change to the estimation, the scheduling, the engine's event order or the metric
 moves them. A change that is meant to move them must say so and regenerate the table:
 
     .venv/bin/python test/sim/test_sim_golden.py
+
+One exception, measured: the decision agreements (agree_sg, agree_optimal) may differ by
+one decision across CPUs. On this window 27 of dnn's 100 reference decisions have two
+q-subsets of exactly the same trace (a candidate whose update leaves trace(P) where it
+is), so which set the exhaustive reference and SG's greedy name is decided by the last
+bit of the BLAS kernel's rounding: 0.74 on the machine that made the table, 0.75 on
+another with the same packages, every other figure equal to 1e-15. Those two keys are
+held to one decision (1/decisions); the rest stays at 1e-7.
 """
 
 from __future__ import annotations
@@ -33,6 +41,8 @@ FLOATS = (
 )
 COUNTS = ('decisions', 'gated_decisions', 'measurement_steps')
 COUNTERS = ('updates', 'gated', 'landmark_updates')
+# set agreements: exact ties between q-subsets make them CPU-dependent by one decision
+TIE_SENSITIVE = ('agree_sg', 'agree_optimal')
 
 GOLDEN = {
     'dnn': {
@@ -260,7 +270,9 @@ def test_golden_figures(golden_window, scheduler):
     want = GOLDEN[scheduler]
     assert got.keys() == want.keys()
     for k, v in want.items():
-        if v is None or isinstance(v, int):
+        if k in TIE_SENSITIVE and v is not None:
+            assert abs(got[k] - v) <= 1.0 / want['decisions'] + 1e-12, k
+        elif v is None or isinstance(v, int):
             assert got[k] == v, k
         elif isinstance(v, list):
             assert got[k] == pytest.approx(v, rel=1e-7), k
