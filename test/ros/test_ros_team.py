@@ -125,6 +125,32 @@ def evo_agrees_and_the_bag_holds_the_run(tmp_path, ros: dict) -> None:
     )
 
 
+def test_replay_from_the_first_second_of_the_dataset_matches_offline_engine(procs, tmp_path):
+    """Issue 15, item 7: the start of a bag (every robot initializing, first metadata).
+
+    Dataset 6 from its first second (the robots' data start up to 15 s apart; the engine
+    starts all at its start time): each agent holds its inputs until its initializing
+    ground truth, and a step waits for a running teammate never heard from (its first
+    metadata is stamped at its initialization), so the agents see the engine's
+    candidates from the first step on. Measured 2026-12-19 before the change: 89-95.5%
+    identical decisions and 8-19% RMSE difference (first steps without some teammates;
+    under load, agents that skipped the odometry ahead of a late ground truth).
+    """
+    rep = team(procs, tmp_path, '--start', '0', '--scheduler', 'dnn', '--compare')
+    ros, off = rep['ros'], rep['offline']
+    assert off['decisions'] > 200  # 60 s: every robot's first steps and the end of the bag
+    assert rep['decision_agreement'] >= 0.99, (rep['decision_agreement'], waits(rep))
+    assert rep['rmse_relative_difference'] < 0.01, (
+        ros['rmse_position_m'],
+        off['rmse_position_m'],
+    )
+    for name, c in rep['agents'].items():
+        # nothing after the initializing ground truth went by unused (at most the odometry
+        # between the start and its first ground truth, which the engine skips too)
+        assert c.get('skipped_before_ground_truth', 0) <= 1, (name, c)
+    shutil.rmtree(tmp_path / 'logs', ignore_errors=True)
+
+
 def test_killed_agent_is_skipped_and_the_run_completes(procs, tmp_path):
     rep = team(procs, tmp_path, '--scheduler', 'sg', '--kill', '3@4')
     ros = rep['ros']
