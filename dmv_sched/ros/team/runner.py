@@ -37,6 +37,8 @@ def ros_value(v: Any) -> str:
         return 'true' if v else 'false'
     if isinstance(v, list | tuple):
         return '[' + ','.join(f'"{x}"' if isinstance(x, str) else ros_value(x) for x in v) + ']'
+    if v == '':
+        return '""'  # rcl refuses '-p name:=' (an empty string is YAML "")
     return str(v)
 
 
