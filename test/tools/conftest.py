@@ -108,6 +108,48 @@ def runs():
         r.stop()
 
 
+#: what a crash or a swallowed exception leaves in a log: Python's traceback header, launch's
+#: "Caught exception in launch (see debug for traceback)", asyncio's unretrieved task error,
+#: and rclpy's context errors of issue 15
+CRASH_MARKERS = (
+    'Traceback',
+    'Caught exception',
+    'exception was never retrieved',
+    'RCLError',
+)
+
+
+@pytest.fixture(autouse=True)
+def ros_log_dir(tmp_path, monkeypatch) -> Path:
+    """Every process a test starts logs under ``tmp_path/ros_log`` (``ROS_LOG_DIR``).
+
+    So :func:`assert_no_crash` reads all of it: launch's own ``launch.log`` and each node's
+    rcl log file, besides the console output the test captured.
+    """
+    log_dir = tmp_path / 'ros_log'
+    monkeypatch.setenv('ROS_LOG_DIR', str(log_dir))
+    return log_dir
+
+
+def assert_no_crash(console: str, log_dir: Path, nodes: tuple[str, ...] = ()) -> None:
+    """No crash marker in ``console`` or in any file under ``log_dir``.
+
+    ``nodes`` (node names, e.g. ``('agent', 'agent', 'bag_player')``): each must have an rcl
+    log file there (``python_<pid>_<time>.log``, named after the interpreter, so found by
+    the node's logger name in it), so the scan read every process's log.
+    """
+    for marker in CRASH_MARKERS:
+        assert marker not in console, (marker, console[-4000:])
+    texts = {}
+    for f in sorted(p for p in log_dir.rglob('*') if p.is_file()):
+        texts[f.name] = text = f.read_text(errors='replace')
+        for marker in CRASH_MARKERS:
+            assert marker not in text, (marker, str(f), text[-4000:])
+    for name in set(nodes):
+        found = sum(1 for t in texts.values() if f'{name}]: ' in t)
+        assert found >= nodes.count(name), (name, found, sorted(texts))
+
+
 @pytest.fixture(scope='session')
 def short_bag() -> Path:
     """The paper scenario (embedded Dataset 6, synthetic 1 Hz measurements) over 20 s."""

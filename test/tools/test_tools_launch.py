@@ -22,7 +22,7 @@ import pytest
 
 from dmv_sched.ros.team.report import decision_agreement
 
-from .conftest import ROS2
+from .conftest import ROS2, assert_no_crash
 
 # Seven Python processes on two shared cores: one retry for timing (a wrong result fails
 # twice); the assertions are on results, not on wall time. The launch-vs-team comparison
@@ -32,6 +32,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.flaky(reruns=1)]
 
 RATE = '2.0'
 NODES = 7  # evaluator, 5 agents, bag player
+TEAM = ('agent',) * 5 + ('evaluator', 'bag_player')  # their rcl log files
 #: ros2 CLI without its daemon: time to discover the nodes, and to wait for one
 DISCOVERY = ('--no-daemon', '--spin-time', '5', '--timeout', '20')
 
@@ -49,11 +50,10 @@ def launch(bag, out, *extra, rate=RATE):
     ]
 
 
-def assert_clean(text: str, nodes: int = NODES) -> None:
-    """Every node exited 0 and nothing printed a traceback."""
-    assert 'Traceback' not in text, text[-4000:]
-    assert 'RCLError' not in text, text[-4000:]
-    assert text.count('process has finished cleanly') == nodes, text[-4000:]
+def assert_clean(text: str, log_dir: Path, nodes: tuple[str, ...] = TEAM) -> None:
+    """Every node exited 0; no traceback in the console or in any process's log file."""
+    assert_no_crash(text, log_dir, nodes)
+    assert text.count('process has finished cleanly') == len(nodes), text[-4000:]
     assert 'process has died' not in text, text[-4000:]
 
 
@@ -73,12 +73,14 @@ def replay_waits(tmp_path: Path) -> list[str]:
     return [f'params_file:={params}', 'belief_timeout:=4.0', 'belief_wait:=2.0']
 
 
-def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(runs, tmp_path, short_bag):
+def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(
+    runs, tmp_path, short_bag, ros_log_dir
+):
     out = tmp_path / 'launch.json'
     run = runs(launch(short_bag, out, *replay_waits(tmp_path)), tmp_path / 'launch.log')
     assert run.wait(timeout=300) == 0, run.text()[-4000:]
     text = run.text()
-    assert_clean(text)
+    assert_clean(text, ros_log_dir)
     assert 'evaluator finished (exit code 0)' in text
     rep = json.loads(out.read_text())['evaluator']
     # the same bag and settings through `dmv-sched team`
@@ -103,6 +105,7 @@ def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(runs, tmp_path,
         timeout=300,
     )
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert_no_crash(res.stdout + res.stderr, tmp_path / 'team')  # every process's log there
     team = json.loads(team_json.read_text())['ros']
     assert rep['decisions'] > 50
     assert rep['decisions'] == pytest.approx(team['decisions'], rel=0.05)
@@ -115,7 +118,7 @@ def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(runs, tmp_path,
     assert rep['message_time_s'] == pytest.approx(team['message_time_s'], abs=0.5)
 
 
-def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag):
+def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag, ros_log_dir):
     """Ctrl-C (SIGINT to the process group) mid-replay; meanwhile ros2 param and topic echo."""
     out = tmp_path / 'launch.json'
     run = runs(launch(short_bag, out, rate='0.5'), tmp_path / 'launch.log')
@@ -130,6 +133,7 @@ def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag):
         env=env,
     )
     assert got.returncode == 0, got.stderr
+    assert_no_crash(got.stdout + got.stderr, ros_log_dir)
     assert 'Double value is: 0.5' in got.stdout, got.stdout
     # and so do ~/pause and ~/resume (std_srvs/Trigger, as rosbag2's player has)
     for service, word in (('pause', 'paused'), ('resume', 'resumed')):
@@ -141,6 +145,7 @@ def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag):
             env=env,
         )
         assert res.returncode == 0, res.stderr
+        assert_no_crash(res.stdout + res.stderr, ros_log_dir)
         assert f"success=True, message='{word}'" in res.stdout, res.stdout
     echo = subprocess.run(
         [ROS2, 'topic', 'echo', '/robot1/pose', '--once', '--no-daemon', '--spin-time', '5'],
@@ -150,12 +155,13 @@ def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag):
         env=env,
     )
     assert echo.returncode == 0, echo.stderr
+    assert_no_crash(echo.stdout + echo.stderr, ros_log_dir)
     assert 'frame_id: map' in echo.stdout and 'covariance:' in echo.stdout
     assert 'done: ' not in run.text()  # still mid-replay
     run.signal(signal.SIGINT)
     assert run.wait(timeout=60) == 0, run.text()[-4000:]
     text = run.text()
-    assert_clean(text)
+    assert_clean(text, ros_log_dir)
     line = next(x for x in text.splitlines() if '{"bag_player"' in x)
     summary = json.loads(line[line.index('{') :])['bag_player']
     assert summary['stopped'] is True  # the player stopped mid-replay, then exited 0
@@ -164,17 +170,21 @@ def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag):
     assert rep['decisions'] > 0
 
 
-def test_bad_bag_path_ends_the_launch_with_the_players_one_line_error(runs, tmp_path):
+def test_bad_bag_path_ends_the_launch_with_the_players_one_line_error(runs, tmp_path, ros_log_dir):
     run = runs(launch(tmp_path / 'no_such_bag', tmp_path / 'r.json'), tmp_path / 'launch.log')
     run.wait(timeout=120)
     text = run.text()
-    assert 'Traceback' not in text, text[-4000:]
+    # the others are stopped by the launch at once, some before their rcl log exists:
+    # their console output (output='screen') is in `text`; none of them, nor launch, crashed
+    assert_no_crash(text, ros_log_dir)
     assert f'ERROR: bag_player: {tmp_path / "no_such_bag"} is not a rosbag2 bag' in text
     assert 'bag_player failed (exit code 1): shutting down' in text
     assert text.count('process has finished cleanly') == NODES - 1, text[-4000:]
 
 
-def test_a_namespace_pushed_by_a_parent_launch_moves_the_whole_team(runs, tmp_path, short_bag):
+def test_a_namespace_pushed_by_a_parent_launch_moves_the_whole_team(
+    runs, tmp_path, short_bag, ros_log_dir
+):
     parent = tmp_path / 'parent.launch.py'
     parent.write_text(
         'from launch import LaunchDescription\n'
@@ -196,14 +206,14 @@ def test_a_namespace_pushed_by_a_parent_launch_moves_the_whole_team(runs, tmp_pa
     run = runs([ROS2, 'launch', str(parent)], tmp_path / 'launch.log')
     assert run.wait(timeout=300) == 0, run.text()[-4000:]
     text = run.text()
-    assert_clean(text, nodes=5)
+    assert_clean(text, ros_log_dir, nodes=('agent',) * 3 + ('evaluator', 'bag_player'))
     assert '[team_a.robot1.agent]' in text and '[team_a.bag_player]' in text
     rep = json.loads((tmp_path / 'ns.json').read_text())['evaluator']
     assert sorted(rep['per_robot']) == ['1', '2', '3']
     assert rep['decisions'] > 20  # teammates found each other under /team_a
 
 
-def test_ros2_run_agent_with_params_file_and_remaps(runs, tmp_path):
+def test_ros2_run_agent_with_params_file_and_remaps(runs, tmp_path, ros_log_dir):
     params = tmp_path / 'agent.yaml'
     params.write_text(
         '/**:\n  ros__parameters:\n    scheduler: sg\n    max_measurements: 3\n'
@@ -256,11 +266,11 @@ def test_ros2_run_agent_with_params_file_and_remaps(runs, tmp_path):
     assert '/robot2/ready: std_msgs/msg/Bool' in info.stdout
     run.signal(signal.SIGINT)  # Ctrl-C: ros2 run passes it on and returns the node's status
     assert run.wait(timeout=30) == 0, run.text()
-    assert 'Traceback' not in run.text()
+    assert_no_crash(run.text() + info.stdout + info.stderr, ros_log_dir, ('agent',))
     assert '"counters"' in run.text()  # the final report ran
 
 
-def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag):
+def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag, ros_log_dir):
     """SIGTERM (what launch escalates to, or systemd sends) to the executable itself.
 
     Not through `ros2 run`: that wrapper does not handle SIGTERM and dies with -15 itself.
@@ -285,13 +295,13 @@ def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag):
     run.signal(signal.SIGTERM)
     assert run.wait(timeout=30) == 0, run.text()
     text = run.text()
-    assert 'Traceback' not in text, text
+    assert_no_crash(text, ros_log_dir, ('bag_player',))
     summary = json.loads(text.strip().splitlines()[-1])['bag_player']
     assert summary['stopped'] is True
     assert 0 < summary['messages'] < 13827  # stopped mid-bag (13,827 records in all)
 
 
-def test_readme_standalone_lines_lose_nothing_of_the_bag(runs, tmp_path, short_bag):
+def test_readme_standalone_lines_lose_nothing_of_the_bag(runs, tmp_path, short_bag, ros_log_dir):
     """The README's lines: agents by `ros2 run`, then the player with its defaults (item 6).
 
     The player waits for the readers and the agents' ready announcements, so every agent
@@ -331,4 +341,5 @@ def test_readme_standalone_lines_lose_nothing_of_the_bag(runs, tmp_path, short_b
         assert f'initialized at {first_gt * 1e-9:.3f} s from ground truth' in line, (r, line)
         agent.signal(signal.SIGINT)
         assert agent.wait(timeout=30) == 0
-        assert 'Traceback' not in agent.text()
+    consoles = player.text() + ''.join(a.text() for a in agents)
+    assert_no_crash(consoles, ros_log_dir, ('agent',) * 5 + ('bag_player',))
