@@ -85,6 +85,10 @@ class HealthInputs:
         window_s: the window [s].
         odom_timeout_s: odometry older than this is an ERROR [s].
         metadata_timeout_s: a teammate without metadata for this long is a WARN [s].
+        map_missing_s: the agent fuses landmarks (use_landmarks) and no landmark map has
+            arrived after this much input [s, message time] (:class:`~.mapwatch.MapWatch`,
+            once its wait is over); None when no map is wanted, it arrived, or it is
+            not due yet.
     """
 
     now: float
@@ -99,6 +103,7 @@ class HealthInputs:
     window_s: float
     odom_timeout_s: float
     metadata_timeout_s: float
+    map_missing_s: float | None
 
 
 def assess(h: HealthInputs) -> tuple[Level, str]:
@@ -116,6 +121,14 @@ def assess(h: HealthInputs) -> tuple[Level, str]:
         )
     if not h.initialized:
         problems.append((Level.WARN, f'not initialized: waiting for {h.waiting_for}'))
+    if h.map_missing_s is not None:
+        problems.append(
+            (
+                Level.WARN,
+                f'no landmark map after {h.map_missing_s:.1f} s of input (use_landmarks is '
+                'set): landmark sightings are dropped as unknown targets',
+            )
+        )
     silent = []
     for j, last in sorted(h.last_metadata.items()):
         age = h.now - (last if last is not None else h.started)

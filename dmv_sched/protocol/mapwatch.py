@@ -4,8 +4,9 @@ An agent with ``use_landmarks`` fuses sightings of surveyed landmarks only once 
 (``/landmarks``, latched) has arrived; without it every sighting is an unknown target and
 the robot runs without aiding. Before, nothing said so. :class:`MapWatch` counts message
 time from the first input the agent processed; once ``wait_s`` of it has passed without
-a map, :meth:`MapWatch.check` returns the warning (once), and :attr:`MapWatch.missing`
-stays true (a diagnostics WARN with the reason) until the map arrives.
+a map, :meth:`MapWatch.check` returns the warning (once, for the log), and
+:attr:`MapWatch.missing_s` holds how long it has been missing (an input of
+:func:`~.health.assess`, which ranks it a WARN with the reason) until the map arrives.
 Times: int nanoseconds of message time.
 """
 
@@ -26,6 +27,7 @@ class MapWatch:
         self.wait_ns = int(round(wait_s * 1e9))
         self.arrived = False
         self.first_ns: int | None = None
+        self.last_ns: int | None = None
         self.missing = False
         self._said = False
 
@@ -34,12 +36,21 @@ class MapWatch:
         self.arrived = True
         self.missing = False
 
+    @property
+    def missing_s(self) -> float | None:
+        """Input time without the map [s] once the wait is over; None otherwise."""
+        if not self.missing or self.first_ns is None or self.last_ns is None:
+            return None
+        return (self.last_ns - self.first_ns) * 1e-9
+
     def check(self, t_ns: int) -> str | None:
         """An input at ``t_ns`` was processed: the warning text the first time it is due."""
         if not self.wanted or self.arrived:
             return None
         if self.first_ns is None or t_ns < self.first_ns:  # first input, or time went back
             self.first_ns = int(t_ns)
+            self.missing = False  # waits again (said once all the same)
+        self.last_ns = int(t_ns)
         if t_ns - self.first_ns < self.wait_ns:
             return None
         self.missing = True

@@ -682,12 +682,9 @@ class AgentRuntime:
                 window_s=s.window_s,
                 odom_timeout_s=s.odom_timeout_s,
                 metadata_timeout_s=s.metadata_timeout_s,
+                map_missing_s=self.map_watch.missing_s,
             )
         )
-        if self.map_watch.missing:
-            level = max(level, Level.WARN)
-            no_map = 'no landmark map (use_landmarks is set)'
-            message = f'{message}; {no_map}'
         values = {k: str(v) for k, v in sorted(counters.items())}
         if self.map_watch.wanted:
             values['landmark_map'] = 'received' if self.map_watch.arrived else 'missing'

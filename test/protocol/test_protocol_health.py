@@ -21,6 +21,7 @@ def inputs(**changes) -> HealthInputs:
         'window_s': 10.0,
         'odom_timeout_s': 2.0,
         'metadata_timeout_s': 5.0,
+        'map_missing_s': None,
     }
     return HealthInputs(**{**base, **changes})
 
@@ -100,3 +101,18 @@ def test_belief_timeouts_in_the_window_warn():
         Level.WARN,
         '2 belief request timeouts in the last 10 s',
     )
+
+
+def test_a_missing_landmark_map_is_ranked_like_the_other_conditions():
+    no_map = (
+        'no landmark map after 7.9 s of input (use_landmarks is set): landmark sightings are '
+        'dropped as unknown targets'
+    )
+    assert assess(inputs(map_missing_s=7.9)) == (Level.WARN, no_map)
+    # an ERROR comes first, the map's WARN after it, other WARNs in their order
+    level, msg = assess(inputs(map_missing_s=7.9, last_odometry=95.0, last_metadata={2: None}))
+    assert level == Level.ERROR
+    parts = msg.split('; ')
+    assert parts[0].startswith('no odometry on /fleet/tb3_0/odom')
+    assert parts[1:] == [no_map, 'no teammate metadata: robot 2 (/fleet/tb3_1) never']
+    assert assess(inputs(map_missing_s=None)) == (Level.OK, 'localizing')

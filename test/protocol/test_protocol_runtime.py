@@ -181,8 +181,15 @@ def test_landmark_aided_agent_without_a_map_says_so_once_and_in_diagnostics(cloc
         rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
     said = [t for t in ports.logs if 'no landmark map has arrived' in t]
     assert len(said) == 1 and 'after 5.0 s of input' in said[0]
+    # in the diagnostics through health.assess, ranked like every other condition
+    # processed to 7.8 s (the odometry at 7.9 s waits out the reorder window)
+    assert rt.map_watch.missing_s == pytest.approx(7.8)
     level, message, values = rt.status()
-    assert level == Level.WARN and message == 'localizing; no landmark map (use_landmarks is set)'
+    assert (level, message) == (
+        Level.WARN,
+        'no landmark map after 7.8 s of input (use_landmarks is set): landmark sightings are '
+        'dropped as unknown targets',
+    )
     assert values['landmark_map'] == 'missing'
     # the map arrives: OK again, nothing more said
     rt.set_landmarks({6: MapPoint(np.array([1.0, 2.0]), np.diag([1e-4, 1e-4]))})
