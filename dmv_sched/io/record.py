@@ -17,7 +17,34 @@ from pathlib import Path
 from dmv_sched.io.errors import BagError
 from dmv_sched.io.msgtypes import typestore
 
-__all__ = ['BagRecorder']
+__all__ = ['BagRecorder', 'cdr_stamp_ns']
+
+
+def cdr_stamp_ns(raw: bytes, offset: int = 0) -> int:
+    """The ``builtin_interfaces/Time`` at ``offset`` of a CDR message's body, in ns.
+
+    For messages recorded as the bytes received (no deserialization): a message that
+    starts with a ``std_msgs/Header`` has its stamp at offset 0 (sec int32, nanosec
+    uint32); a sequence of such messages (``MarkerArray``) has its first element's at 4,
+    after the sequence length. The byte order is the encapsulation's (its second byte:
+    1 little-endian, 0 big-endian). BagError if the bytes are too short.
+    """
+    import struct
+
+    if len(raw) < 4 + offset + 8:
+        raise BagError(f'CDR message of {len(raw)} bytes has no stamp at offset {offset}')
+    order = '<' if raw[1] & 1 else '>'
+    sec, nanosec = struct.unpack_from(f'{order}iI', raw, 4 + offset)
+    return sec * 1_000_000_000 + nanosec
+
+
+def cdr_sequence_length(raw: bytes) -> int:
+    """The length of the sequence a CDR message's body starts with (``MarkerArray``)."""
+    import struct
+
+    if len(raw) < 8:
+        raise BagError(f'CDR message of {len(raw)} bytes has no sequence length')
+    return struct.unpack_from('<I' if raw[1] & 1 else '>I', raw, 4)[0]
 
 
 class BagRecorder:

@@ -179,8 +179,8 @@ def add_parser(subparsers, name: str, help_text: str):
     p.add_argument(
         '--bag-output',
         metavar='PATH',
-        help="record the team's outputs (pose, schedule) with ground truth and the "
-        'landmarks into a new MCAP bag here (dmv-sched render draws it)',
+        help="record the team's outputs (pose, schedule, path, markers) with ground truth, "
+        'its path and the landmarks into a new MCAP bag here (dmv-sched render draws it)',
     )
     return p
 

@@ -14,7 +14,9 @@ With ``tum_dir`` it also writes every robot's estimate and ground truth as TUM f
 metric samples, :mod:`dmv_sched.sim.trajectories`; evo reads them), and with ``bag_output``
 it records what it reads into an MCAP bag (:class:`dmv_sched.io.record.BagRecorder`):
 every robot's pose and schedule and the latched ``landmarks`` as they come (the bytes
-received, re-serialized), its ground truth at shutdown from the values kept.
+received, re-serialized), what a viewer sees (each robot's ``path``, ``markers`` and
+``ground_truth_path``, the bytes as received), its ground truth at shutdown from the values
+kept.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from dmv_sched.ros import convert
 from dmv_sched.ros.declare import StartupParameterNode
 from dmv_sched.ros.lifecycle import STOP, run_executable
 from dmv_sched.ros.params import EVALUATOR_PARAMS, resolve_team_namespaces
-from dmv_sched.ros.qos import LATCHED_QOS
+from dmv_sched.ros.qos import LATCHED_QOS, OUTPUT_QOS
 from dmv_sched.ros.qos import STREAM_QOS as INPUT_QOS
 from dmv_sched.sim.engine import Decision, summarize_decisions
 from dmv_sched.sim.metrics import TrackRecorder, team_metrics
@@ -104,6 +106,8 @@ class EvaluatorNode(StartupParameterNode):
                 lambda m, r=r: self.on_decision(r, m),
                 INPUT_QOS,
             )
+        if self.recorder is not None:
+            self.subscribe_viz(names)
         self.gt_paths = None
         if p['publish_paths']:
             from dmv_sched.ros.viz import DEFAULT_RATE_HZ, GroundTruthPaths
@@ -155,9 +159,53 @@ class EvaluatorNode(StartupParameterNode):
 
     def record(self, topic: str, msg) -> None:
         """With ``bag_output``: write ``msg`` to the bag at its header stamp."""
-        if self.recorder is not None:
+        if self.recorder is not None and not self.recorder.closed:
             t = convert.stamp_ns(msg.header.stamp)
             self.recorder.write(topic, _msgtype(msg), t, serialize_message(msg))
+
+    def subscribe_viz(self, names: dict[int, str]) -> None:
+        """With ``bag_output``: also record what a viewer of the run sees, as received.
+
+        Each robot's ``path`` and ``markers`` (the agents', with ``publish_markers``) and
+        ``ground_truth_path`` (this node's own, received over DDS like any viewer's; the
+        publishers publish only while subscribed). Raw subscriptions: the CDR bytes go to
+        the bag as they came, not deserialized (a path holds up to 2000 poses).
+        """
+        from nav_msgs.msg import Path
+        from visualization_msgs.msg import MarkerArray
+
+        kinds = (
+            ('path', Path, 'nav_msgs/msg/Path'),
+            ('ground_truth_path', Path, 'nav_msgs/msg/Path'),
+            ('markers', MarkerArray, 'visualization_msgs/msg/MarkerArray'),
+        )
+        for r in self.team:
+            for name, cls, msgtype in kinds:
+                self.create_subscription(
+                    cls,
+                    f'{names[r]}/{name}',
+                    lambda raw, r=r, name=name, msgtype=msgtype: self.record_raw(
+                        r, name, msgtype, raw
+                    ),
+                    OUTPUT_QOS,
+                    raw=True,
+                )
+
+    def record_raw(self, r: int, name: str, msgtype: str, raw: bytes) -> None:
+        """Record robot ``r``'s ``name`` message (CDR bytes) at its stamp.
+
+        A path's header stamp (its last pose's), a marker array's first marker's; one
+        without (an empty array) at the robot's latest pose stamp.
+        """
+        if self.recorder is None or self.recorder.closed:
+            return
+        from dmv_sched.io.record import cdr_sequence_length, cdr_stamp_ns
+
+        if name == 'markers':
+            t = cdr_stamp_ns(raw, 4) if cdr_sequence_length(raw) else 0
+        else:
+            t = cdr_stamp_ns(raw)
+        self.recorder.write(f'/robot{r}/{name}', msgtype, t or self.last_pose_ns.get(r, 0), raw)
 
     def on_pose(self, r: int, msg: PoseWithCovarianceStamped) -> None:
         """Record a robot's estimate."""

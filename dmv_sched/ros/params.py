@@ -760,9 +760,9 @@ EVALUATOR_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'bag_output',
         '',
-        "Record what the evaluator reads (every robot's pose, schedule, ground_truth and "
-        'the landmarks) into a new rosbag2 MCAP bag at this path, at the header stamps; '
-        'empty: do not.',
+        "Record what the evaluator reads (every robot's pose, schedule, ground_truth, "
+        'path, markers and ground_truth_path, and the landmarks) into a new rosbag2 MCAP '
+        'bag at this path, at the header stamps; empty: do not.',
     ),
     ParamSpec(
         'start_time_ns',

@@ -34,7 +34,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from dmv_sched.errors import DmvSchedError
-from dmv_sched.io.viz import PathBuffer, ellipse_points, sighted_position
+from dmv_sched.io.viz import PathBuffer, ellipse_points, path_cdr, sighted_position
 from dmv_sched.ros import convert
 from dmv_sched.ros.qos import OUTPUT_QOS
 
@@ -59,7 +59,11 @@ def colour(robot: int, alpha: float = 1.0) -> ColorRGBA:
 
 
 def path_msg(buffer: PathBuffer, frame_id: str) -> Path:
-    """A nav_msgs/Path of ``buffer``'s poses (stamped with the last pose's time)."""
+    """A nav_msgs/Path of ``buffer``'s poses (stamped with the last pose's time).
+
+    The definition of what is published; the publishers send the same message as bytes
+    (:func:`dmv_sched.io.viz.path_cdr`, cheaper than this one object per pose).
+    """
     msg = Path()
     msg.header.frame_id = frame_id
     for t, x, y, yaw in buffer.poses:
@@ -136,7 +140,7 @@ class AgentViz:
                 self.path_pub.get_subscription_count() > 0
                 and self.path.version != self._sent_version
             ):
-                self.path_pub.publish(path_msg(self.path, self.frame_id))
+                self.path_pub.publish(path_cdr(self.path.poses, self.frame_id))
                 self._sent_version = self.path.version
             key = (self.belief.stamp_ns, self.links, len(self.landmarks))
             if self.marker_pub.get_subscription_count() > 0 and key != self._sent_key:
@@ -217,7 +221,7 @@ class GroundTruthPaths:
         for r, pub in self.pubs.items():
             buf = self.buffers[r]
             if buf.poses and buf.version != self.sent[r] and pub.get_subscription_count() > 0:
-                pub.publish(path_msg(buf, self.frame_id))
+                pub.publish(path_cdr(buf.poses, self.frame_id))
                 self.sent[r] = buf.version
 
 

@@ -10,7 +10,7 @@ from dmv_sched.evaluation.render import read_replay
 from dmv_sched.io.bag import _landmark_cloud
 from dmv_sched.io.errors import BagError
 from dmv_sched.io.msgtypes import typestore
-from dmv_sched.io.record import BagRecorder
+from dmv_sched.io.record import BagRecorder, cdr_sequence_length, cdr_stamp_ns
 from dmv_sched.io.utias import Landmark
 
 T0 = 1_248_444_175_000_000_000
@@ -106,3 +106,18 @@ def test_recorder_refuses_an_existing_path(tmp_path):
     (tmp_path / 'x').mkdir()
     with pytest.raises(BagError, match=r"bag output '.*x' exists; remove it or choose another"):
         BagRecorder(tmp_path / 'x')
+
+
+def test_the_stamp_of_recorded_bytes_is_read_without_deserializing():
+    store = typestore()
+    t = T0 + 123_456_789
+    raw = bytes(_pose(store, t, 1.0, 2.0))
+    assert cdr_stamp_ns(raw) == t
+    # big-endian encapsulation (kind 0): the same stamp
+    be = b'\x00\x00\x00\x00' + (t // 10**9).to_bytes(4, 'big') + (t % 10**9).to_bytes(4, 'big')
+    assert cdr_stamp_ns(be) == t
+    # a sequence of stamped messages: its length, then the first element's stamp at 4
+    seq = raw[:4] + (2).to_bytes(4, 'little') + raw[4:]
+    assert (cdr_sequence_length(seq), cdr_stamp_ns(seq, 4)) == (2, t)
+    with pytest.raises(BagError, match='CDR message of 8 bytes has no stamp at offset 0'):
+        cdr_stamp_ns(raw[:8])

@@ -93,3 +93,23 @@ def test_agent_publishes_path_ellipse_and_chosen_link(procs):
         a, b = np.array(m['points'])
         assert np.hypot(*(b - a)) == pytest.approx(2.0, abs=1e-9)
     assert not any(m['ns'] == 'landmarks' for a in got['markers'] for m in a)
+
+
+def test_the_published_path_bytes_are_the_path_message():
+    """path_cdr (what the publishers send) deserializes to path_msg, for any frame id length."""
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from dmv_sched.io.viz import PathBuffer, path_cdr
+    from dmv_sched.ros.viz import path_msg
+
+    for frame_id in ('map', '', 'm', 'ab', 'abcdefg', 'robot1/odom_frame'):  # every padding
+        for n in (0, 1, 2, 7, 300):
+            buf = PathBuffer()
+            for k in range(n):
+                t = 1_248_444_175_000_000_000 + k * 123_456_789
+                buf.add(t, 0.01 * k - 3.0, 2.5 - 1e-3 * k, 0.1 * k - 2.0)
+            ours, msg = path_cdr(buf.poses, frame_id), path_msg(buf, frame_id)
+            # padding bytes are not compared: rclpy leaves them as they were in memory
+            assert len(ours) == len(serialize_message(msg)), (frame_id, n)
+            assert deserialize_message(ours, PathMsg) == msg, (frame_id, n)
