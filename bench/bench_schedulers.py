@@ -18,6 +18,14 @@ same for both and not counted. All schedulers are measured side by side in the s
 interleaved. Prints a Markdown table with the median CPU per decision and the ratios (also for
 ``local_exact`` and the ``position_cov`` surrogate), the guard's rate (rankings that left the
 fast path), and where one ``dnn`` ranking call of m = 4 spends its time.
+
+Both routes in one run: for ``dnn`` and ``sg`` an engine run of the scheduler itself records
+the engine's per-decision CPU (the agent's count, as ``sched_cpu_us_per_decision``) and its
+decisions, which the bench loop then replays: the engine / loop factor of each scheduler on
+the same decisions is printed. At m = 4 the ranking call is also timed in the engine and
+repeated at once with the same arguments: the engine's work between decisions evicts the
+caches, and a short call of many small steps (``dnn``: ~20 onnxruntime kernels) pays for it
+more than ``sg``'s fewer, larger numpy steps.
 """
 
 from __future__ import annotations
@@ -68,15 +76,76 @@ def engine_decisions(m: int, n: int, seed: int):
     return out
 
 
-def engine_cpu_us(m: int, seed: int, scheduler: str, model=None, metadata=None) -> float:
-    """The engine's own ``sched_cpu_us_per_decision`` of ``scheduler`` on the first world of m."""
+def engine_route(m: int, seed: int, scheduler: str, model=None, n: int = 200, repeats: int = 1):
+    """Both routes on the same decisions: the engine's accounting and the bench loop.
+
+    One engine run of ``scheduler`` on the first world of m records, per decision with m
+    candidates, the CPU the engine's agent counted (``Decision.sched_cpu_ns``, the figure
+    behind ``sched_cpu_us_per_decision``) and the decision itself; then the bench loop
+    replays up to ``n`` of those decisions with a fresh scheduler of the same name (after a
+    warm-up), ``repeats`` times, the lowest median kept. Returns
+    (engine median [us], engine mean over all decisions [us], loop median [us], decisions).
+    """
     from dmv_sched.sim.engine import EngineConfig, run_team
 
     kw = {} if model is None else {'model_path': model}
-    if metadata is not None:
-        kw['metadata_variant'] = metadata
     cfg = EngineConfig(scheduler=scheduler, q=2, landmarks_for=(1, 2), oracle=False, **kw)
-    return float(run_team(_world(m, seed), cfg).summary()['sched_cpu_us_per_decision'])
+    seen = []
+
+    def capture(rid, report, belief_at):
+        cands = report.candidate_objs
+        if len(cands) == m and len(seen) < n:
+            beliefs = {c.target_id: belief_at(c.target_id, report.stamp_ns) for c in cands}
+            if all(b is not None for b in beliefs.values()):
+                seen.append((report.pre_update, list(cands), beliefs))
+
+    res = run_team(_world(m, seed), cfg, on_decision=capture)
+    eng = [d.sched_cpu_ns for d in res.decisions if d.m == m]
+    sched = build_scheduler(scheduler, model_path=model)
+    for team in seen[:5]:
+        decision_cpu_ns(sched, *team, 2)
+    loop = min(
+        statistics.median(decision_cpu_ns(sched, *team, 2) for team in seen) for _ in range(repeats)
+    )
+    mean = float(res.summary()['sched_cpu_us_per_decision'])
+    return statistics.median(eng) / 1e3, mean, loop / 1e3, len(seen)
+
+
+def first_and_repeat(m: int, seed: int, scheduler: str, model=None) -> tuple[float, float]:
+    """Median CPU [us] of a ranking call in the engine and of the same call repeated at once.
+
+    Each robot's ``rank`` is timed, then called again with the same arguments (its result
+    dropped; the counters move, the decisions do not): the repeat finds onnxruntime's and
+    numpy's code and data in the caches the engine's work between decisions evicts.
+    """
+    from dmv_sched.sim.engine import EngineConfig, run_team
+    from dmv_sched.sim.settings import robot_scheduler
+
+    kw = {} if model is None else {'model_path': model}
+    cfg = EngineConfig(scheduler=scheduler, q=2, landmarks_for=(1, 2), oracle=False, **kw)
+    first: list[int] = []
+    again: list[int] = []
+
+    def factory(rid):
+        s = robot_scheduler(cfg, rid)
+        rank = s.rank
+
+        def timed(own, cands, beliefs, budget):
+            t0 = time.thread_time_ns()
+            out = rank(own, cands, beliefs, budget)
+            t1 = time.thread_time_ns()
+            rank(own, cands, beliefs, budget)
+            t2 = time.thread_time_ns()
+            if len(cands) == m:
+                first.append(t1 - t0)
+                again.append(t2 - t1)
+            return out
+
+        s.rank = timed
+        return s
+
+    run_team(_world(m, seed), cfg, scheduler_factory=factory)
+    return statistics.median(first) / 1e3, statistics.median(again) / 1e3
 
 
 def decision_cpu_ns(scheduler, own, cands, beliefs, q: int) -> int:
@@ -133,9 +202,9 @@ def main(argv=None) -> int:
             if c:
                 ranked = c['dnn_rankings'] - before[k]['dnn_rankings']
                 guard[k] = (c['dnn_ood_rankings'] - before[k]['dnn_ood_rankings']) / max(1, ranked)
-        # the engine's accounting (mean over all decisions of one world run, most with m)
+        # the engine's accounting, and the bench loop on the engine's own decisions
         eng = {
-            name: min(engine_cpu_us(m, args.seed + 100 * m, name, model) for _ in range(2))
+            name: engine_route(m, args.seed + 100 * m, name, model, args.decisions)
             for name, model in (('dnn', args.model), ('sg', None))
         }
         rows.append((m, len(teams), best, guard, eng))
@@ -149,23 +218,51 @@ def main(argv=None) -> int:
     names = list(scheds)
     head = ' | '.join(f'{n} [us]' for n in names)
     extra = ' dnn_pc / sg |' if 'dnn_pc' in scheds else ''
-    print(
-        f'| m | decisions | {head} | dnn / sg |{extra} guard (dnn, dnn_pc) | '
-        'engine dnn [us] | engine sg [us] | engine dnn / sg |'
-    )
-    print('|---:|---:|' + '---:|' * (len(names) + 5 + bool(extra)))
-    for m, n, best, guard, eng in rows:
+    print(f'| m | decisions | {head} | dnn / sg |{extra} guard (dnn, dnn_pc) |')
+    print('|---:|---:|' + '---:|' * (len(names) + 2 + bool(extra)))
+    for m, n, best, guard, _eng in rows:
         cells = ' | '.join(f'{best[n_]:.1f}' for n_ in names)
         pc = f' {best["dnn_pc"] / best["sg"]:.3f} |' if extra else ''
         g = ', '.join(f'{100 * v:.1f} %' for v in guard.values())
-        e = f'{eng["dnn"]:.1f} | {eng["sg"]:.1f} | {eng["dnn"] / eng["sg"]:.3f}'
-        print(f'| {m} | {n} | {cells} | {best["dnn"] / best["sg"]:.3f} |{pc} {g} | {e} |')
+        print(f'| {m} | {n} | {cells} | {best["dnn"] / best["sg"]:.3f} |{pc} {g} |')
     print()
     print(
-        'engine: sched_cpu_us_per_decision of `dmv_sched.sim.engine.run_team` (the lower of '
-        'two runs) on the first world of each m, mean over all its decisions'
+        "Both routes on the same decisions: each scheduler's own engine run (the engine's "
+        'per-decision CPU, decisions with m candidates) and the bench loop replaying those '
+        'decisions right after, in this run:'
+    )
+    print()
+    print(
+        '| m | decisions (dnn, sg) | engine dnn [us] | engine sg [us] | engine dnn / sg | '
+        'loop dnn [us] | loop sg [us] | loop dnn / sg | engine / loop (dnn, sg) | '
+        'sched_cpu_us_per_decision (dnn, sg) | its dnn / sg |'
+    )
+    print('|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
+    for m, _n, _best, _guard, eng in rows:
+        (ed, md, ld, nd), (es, ms, ls, ns) = eng['dnn'], eng['sg']
+        print(
+            f'| {m} | {nd}, {ns} | {ed:.1f} | {es:.1f} | {ed / es:.3f} | {ld:.1f} | {ls:.1f} | '
+            f'{ld / ls:.3f} | {ed / ld:.2f}, {es / ls:.2f} | {md:.1f}, {ms:.1f} | {md / ms:.3f} |'
+        )
+    print()
+    print(
+        "engine: medians of `Decision.sched_cpu_ns` (the agent's thread CPU around "
+        '`Scheduler.rank`) of one `dmv_sched.sim.engine.run_team` on the first world of each '
+        'm; sched_cpu_us_per_decision: its summary (mean over all decisions); loop: the same '
+        'decisions replayed by the bench loop (median)'
     )
     if 4 in sizes:
+        fr = {
+            n: first_and_repeat(4, args.seed + 400, n, mo)
+            for n, mo in (('dnn', args.model), ('sg', None))
+        }
+        print()
+        print('One ranking call of m = 4 in the engine, and the same call repeated at once:')
+        print()
+        print('| scheduler | in the engine [us] | repeated at once [us] | ratio |')
+        print('|---|---:|---:|---:|')
+        for n_, (a, b) in fr.items():
+            print(f'| {n_} | {a:.1f} | {b:.1f} | {a / b:.2f} |')
         print()
         print(breakdown(args.model))
     return 0
