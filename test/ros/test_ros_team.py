@@ -6,6 +6,7 @@ install layout ``ros2 run`` uses, at 5x real time on a 60 s window of Dataset 6
 robots 1 and 2).
 """
 
+import itertools
 import json
 import shutil
 import sys
@@ -123,6 +124,65 @@ def evo_agrees_and_the_bag_holds_the_run(tmp_path, ros: dict) -> None:
         sum(counts[f'/robot{r}/ground_truth'] for r in range(1, 6))
         == ros['counters']['ground_truth']
     )
+    the_bag_holds_what_a_viewer_saw(tmp_path / 'out.mcap', landmarks_for=(1, 2))
+
+
+def the_bag_holds_what_a_viewer_saw(bag, landmarks_for) -> None:
+    """Each robot's path and markers and its ground_truth_path, as received over DDS.
+
+    The evaluator's ``ground_truth_path`` (issue 14): in ``map``, poses at least 0.1 s
+    apart, each one of the ground-truth samples it received (exactly), from the first
+    one on and covering the received span; the agent's ``path``: its published poses.
+    """
+    from collections import defaultdict
+
+    from rosbags.rosbag2 import Reader
+
+    from dmv_sched.io.msgtypes import typestore
+
+    store = typestore()
+    last, samples = {}, defaultdict(dict)
+    with Reader(bag) as reader:
+        for c, t, raw in reader.messages():
+            kind = c.topic.rsplit('/', 1)[-1]
+            if kind in ('path', 'ground_truth_path', 'markers'):
+                if t >= last.get(c.topic, (-1,))[0]:
+                    last[c.topic] = (t, c.msgtype, bytes(raw))
+            elif kind in ('ground_truth', 'pose'):
+                m = store.deserialize_cdr(raw, c.msgtype)
+                p = m.pose.position if kind == 'ground_truth' else m.pose.pose.position
+                samples[c.topic][m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = (p.x, p.y)
+
+    def newest(topic):
+        t, msgtype, raw = last[topic]
+        return store.deserialize_cdr(raw, msgtype)
+
+    def poses(path):
+        return [
+            (
+                p.header.stamp.sec * 10**9 + p.header.stamp.nanosec,
+                p.pose.position.x,
+                p.pose.position.y,
+            )
+            for p in path.poses
+        ]
+
+    for r in range(1, 6):
+        gt = samples[f'/robot{r}/ground_truth']
+        path = newest(f'/robot{r}/ground_truth_path')
+        got = poses(path)
+        assert path.header.frame_id == 'map' and len(got) > 100, (r, len(got))
+        assert all(gt[t] == (x, y) for t, x, y in got), r
+        stamps = [t for t, _, _ in got]
+        assert min(b - a for a, b in itertools.pairwise(stamps)) >= 100_000_000
+        assert stamps[0] == min(gt) and stamps[-1] - stamps[0] >= 0.9 * (max(gt) - min(gt))
+        # the agent's estimate path: the poses it published (those the evaluator received)
+        est = samples[f'/robot{r}/pose']
+        got = poses(newest(f'/robot{r}/path'))
+        seen = [(t, x, y) for t, x, y in got if t in est]
+        assert len(seen) >= 0.8 * len(got) > 100 and all(est[t] == (x, y) for t, x, y in seen)
+        drawn = {m.ns for m in newest(f'/robot{r}/markers').markers}
+        assert {'ellipse', 'chosen'} <= drawn and ('landmarks' in drawn) == (r in landmarks_for)
 
 
 # Measured at the end of 2026-12-19 on main (idle 2-core machine, the team's own load ~7):
