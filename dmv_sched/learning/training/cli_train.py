@@ -259,6 +259,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cpu_s() -> float:
+    """CPU seconds (user + sys) of this process and of its reaped children (the data workers).
+
+    The machine may be shared: the command's own cost is its CPU time, not its wall time.
+    """
+    import resource
+
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _run_families(args: argparse.Namespace, log) -> int:
     """``--source families``: the protocol's training run, with a progress bar."""
     from tqdm import tqdm
@@ -266,6 +278,7 @@ def _run_families(args: argparse.Namespace, log) -> int:
     from dmv_sched.learning.training.protocol import ProtocolConfig, train_model
 
     started = time.perf_counter()
+    cpu0 = _cpu_s()
     feature_sets = (args.features or FAMILY_FEATURES).split(',')
     names = args.name.split(',')
     if len(names) != len(feature_sets):
@@ -329,9 +342,11 @@ def _run_families(args: argparse.Namespace, log) -> int:
     from dmv_sched.learning.training.protocol import protocol_samples
 
     samples, t_data = protocol_samples(base, progress, log)
+    cpu_data = _cpu_s() - cpu0
     for fs, stem in zip(feature_sets, names, strict=True):
         config = dataclasses.replace(base, features=fs)
         stage = f'epochs {fs}'
+        cpu_fit = _cpu_s()
         result = train_model(
             config,
             log=log,
@@ -339,9 +354,13 @@ def _run_families(args: argparse.Namespace, log) -> int:
             samples=samples,
         )
         stop(stage)
+        cpu_fit = _cpu_s() - cpu_fit
+        result.card['training']['fit_cpu_s'] = round(cpu_fit, 1)
         result.card['training']['data_wall_time_s'] = round(t_data, 1)
         total = time.perf_counter() - started
         result.card['training']['command_wall_time_s'] = round(total, 1)
+        result.card['training']['data_cpu_s'] = round(cpu_data, 1)
+        result.card['training']['command_cpu_s'] = round(_cpu_s() - cpu0, 1)
         result.card['training']['cli_args'] = {
             k: list(v) if isinstance(v, tuple) else v
             for k, v in vars(args).items()
@@ -357,8 +376,12 @@ def _run_families(args: argparse.Namespace, log) -> int:
             f'{result.card["training"]["epochs_run"]} epochs (best '
             f'{result.card["training"]["best_epoch"]})'
         )
-        print(f'training {result.timings["fit_s"]:.1f} s')
-    print(f'data {t_data:.1f} s; whole command {time.perf_counter() - started:.1f} s')
+        print(f'training {result.timings["fit_s"]:.1f} s wall, {cpu_fit:.1f} s CPU')
+    print(
+        f'data {t_data:.1f} s wall, {cpu_data:.1f} s CPU; whole command '
+        f'{time.perf_counter() - started:.1f} s wall, {_cpu_s() - cpu0:.1f} s CPU (user + sys, '
+        'data workers included)'
+    )
     return 0
 
 

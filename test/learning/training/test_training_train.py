@@ -199,6 +199,8 @@ def test_cli_train_families_writes_a_row_graph_with_ranges(tmp_path, capsys):
     # early stopping keeps the best epoch's weights
     tr = card['training']
     assert 1 <= tr['best_epoch'] <= tr['epochs_run'] <= 6
+    # the command's CPU time (the data workers' included) beside its wall time
+    assert 0 < tr['data_cpu_s'] <= tr['command_cpu_s'] and 's CPU' in text
     assert tr['best_dev_mse'] <= tr['final_dev_mse']
     assert card['card_version'] == 2 and card['onnx']['input_name'] == 'rows'
     assert list(card['data']['families']) == ['world-small']
