@@ -67,6 +67,20 @@ class StopSignal:
         return bool(self)
 
 
+def ignore_stop_signals() -> None:
+    """From here to the process's exit SIGINT and SIGTERM do nothing (the stop is done).
+
+    When the interpreter finalizes it puts the default action back for every signal that
+    has a Python handler, so a SIGINT then kills the process (exit -2) after a clean stop.
+    Under ``ros2 launch`` that is the common case, not a corner: a terminal's Ctrl-C reaches
+    every process of the group, and launch then sends each of them its own SIGINT, which
+    lands while a quick node is already exiting. An ignored signal stays ignored through
+    finalization. Only for a process that is about to exit (the console scripts).
+    """
+    for sig in StopSignal.SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
 #: the process's stop flag; the console scripts (:mod:`dmv_sched.ros.executables`) install
 #: it before anything heavy is imported, so a signal during start-up is a stop as well
 STOP = StopSignal()

@@ -274,6 +274,8 @@ def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag, r
     """SIGTERM (what launch escalates to, or systemd sends) to the executable itself.
 
     Not through `ros2 run`: that wrapper does not handle SIGTERM and dies with -15 itself.
+    Then SIGINT every 2 ms until it has exited, as launch's own SIGINT after a terminal's
+    Ctrl-C: one during the interpreter's finalization (default handlers back) was exit -2.
     """
     run = runs(
         [
@@ -293,6 +295,10 @@ def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag, r
     assert run.wait_for('PLAYING', timeout=60), run.text()
     time.sleep(1.0)
     run.signal(signal.SIGTERM)
+    deadline = time.monotonic() + 30
+    while run.proc.poll() is None and time.monotonic() < deadline:
+        run.signal(signal.SIGINT)
+        time.sleep(0.002)
     assert run.wait(timeout=30) == 0, run.text()
     text = run.text()
     assert_no_crash(text, ros_log_dir, ('bag_player',))
