@@ -27,11 +27,12 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import MarkerArray
 
 from dmv_sched.core.angles import wrap_angle
 from dmv_sched.core.motion import MotionNoise
@@ -99,6 +100,8 @@ def main() -> int:
         'diag_while_running': {},
         'truth': {ns: [] for ns in NS},
         'odom_tf': {ns: [] for ns in NS},
+        'markers': {ns: {'n': 0, 'drawn': {}, 'frames': []} for ns in NS},
+        'path': {ns: {'n': 0, 'frame': None, 'poses': 0} for ns in NS},
     }
     playing = [False]
 
@@ -143,6 +146,25 @@ def main() -> int:
 
         return cb
 
+    def on_markers(ns):
+        def cb(m: MarkerArray):
+            e = rec['markers'][ns]
+            e['n'] += 1
+            for k in m.markers:  # per marker namespace: the most points drawn
+                e['drawn'][k.ns] = max(e['drawn'].get(k.ns, 0), len(k.points))
+                if k.header.frame_id not in e['frames']:
+                    e['frames'].append(k.header.frame_id)
+
+        return cb
+
+    def on_path(ns):
+        def cb(m: Path):
+            e = rec['path'][ns]
+            e['n'] += 1
+            e['frame'], e['poses'] = m.header.frame_id, len(m.poses)
+
+        return cb
+
     def on_diag(m: DiagnosticArray):
         for st in m.status:
             entry = {'level': int.from_bytes(st.level, 'little'), 'message': st.message}
@@ -159,6 +181,8 @@ def main() -> int:
         node.create_subscription(Odometry, f'{ns}/odometry', on_odometry(ns), RELIABLE)
         node.create_subscription(PoseWithCovarianceStamped, f'{ns}/pose', on_pose(ns), RELIABLE)
         node.create_subscription(ScheduleDecision, f'{ns}/schedule', on_sched(ns), RELIABLE)
+        node.create_subscription(MarkerArray, f'{ns}/markers', on_markers(ns), RELIABLE)
+        node.create_subscription(Path, f'{ns}/path', on_path(ns), RELIABLE)
         node.create_subscription(
             Bool, f'{ns}/ready', lambda m, ns=ns: ready.__setitem__(ns, m.data), LATCHED
         )

@@ -6,7 +6,8 @@ best-effort ``nav_msgs/Odometry`` on ``odom`` (a QoS override), sightings on
 ``initialpose``; ``live_robot_driver.py`` plays a seeded synthetic world in real time
 with wall-clock stamps and records what the agents publish. Checked: the TF tree
 (REP-105: map -> odom where the robot publishes odom -> base, map -> base where it does
-not), the odometry output and the 2D covariance layout, decisions with teammates, the
+not), the odometry output and the 2D covariance layout, path and markers (asked for with
+``publish_markers``), decisions with teammates, the
 malformed initial poses rejected and counted, and diagnostics that leave OK once
 odometry stops. Also: a teammate namespace nobody answers on is said, counted and
 diagnosed; a namespace that cannot be resolved is a start-up error.
@@ -83,6 +84,8 @@ def live_run(tmp_path_factory):
                 'diagnostics_period:=0.5',
                 '-p',
                 'diagnostics_window:=3.0',
+                '-p',
+                'publish_markers:=true',  # off by default on robots; asked for here
             ]
             if k < 2:  # tb3_2 finds its id from its namespace in team_namespaces
                 args += ['-p', f'robot_id:={k + 1}']
@@ -160,6 +163,16 @@ def test_live_agents_publish_odometry_with_the_2d_covariance_layout(live_run):
         assert abs(truth[i, 0] - last['t']) < 60e6
         err = math.hypot(truth[i, 1] - last['x'][0], truth[i, 2] - last['x'][1])
         assert err < 0.3, (ns, err)
+
+
+def test_live_agents_publish_path_and_markers(live_run):
+    rec, _, _ = live_run
+    for ns in NS:
+        path, markers = rec['path'][ns], rec['markers'][ns]
+        assert path['n'] >= 3 and path['frame'] == 'map' and path['poses'] >= 20, (ns, path)
+        # 2 Hz for 12 s: the 2-sigma ellipse (37 points) and the chosen link (q = 1: 2)
+        assert markers['n'] >= 5 and markers['frames'] == ['map'], (ns, markers)
+        assert markers['drawn'] == {'ellipse': 37, 'chosen': 2}, (ns, markers)
 
 
 @pytest.mark.slow
