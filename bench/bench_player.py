@@ -68,6 +68,8 @@ def run(bag: Path, rate: float, window: float, start: float) -> dict:
                 '-p',
                 'wait_ready:=false',
                 '-p',
+                'wait_end_subscribers:=0',
+                '-p',
                 'drain_time:=0.5',
             ],
             capture_output=True,

@@ -158,6 +158,7 @@ def _team(context):
                 'topics': topics,
                 'wait_subscribers': 1,
                 'wait_ready': True,
+                'wait_end_subscribers': 1,  # the evaluator reads the replay from its start
                 'wait_timeout': float(get['wait_timeout']),
                 'start_delay': float(get['start_delay']),
                 'drain_time': 1.0,

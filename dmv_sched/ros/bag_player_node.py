@@ -10,11 +10,14 @@ bag is ``robot1/odom_input``; ``/clock`` stays absolute), so a namespace pushed 
 launch moves the whole team. Before playing it waits (``wait_timeout`` at most) until every
 played topic has ``wait_subscribers`` readers and, with ``wait_ready``, until the agent of
 every robot in the bag has announced on ``robotN/ready`` (transient local) that it sees all
-its teammates. The node spins while it plays (an executor thread), so its parameter
-services answer during a replay, and so do ``~/pause`` and ``~/resume`` (std_srvs/Trigger,
-as rosbag2's player has). At the end it publishes ``replay_end`` (latched; the bag
-time of its last record), which the evaluator waits for. SIGINT/SIGTERM stop it between
-two records: it stops publishing, then the context goes away (exit 0).
+its teammates, and until ``replay_end`` has ``wait_end_subscribers`` readers (the evaluator,
+which reads the whole replay and reports after its end: started by hand beside the player it
+can come up later, and then it missed the replay). The node spins while it plays (an
+executor thread), so its parameter services answer during a replay, and so do ``~/pause``
+and ``~/resume`` (std_srvs/Trigger, as rosbag2's player has). At the end it publishes
+``replay_end`` (latched; the bag time of its last record), which the evaluator waits for.
+SIGINT/SIGTERM stop it between two records: it stops publishing, then the context goes
+away (exit 0).
 
 Transient-local topics (the landmark map, recorded once at the bag's first stamp) are
 state, not a stream: with ``start_offset`` > 0 the player first publishes, for each of them,
@@ -170,6 +173,9 @@ class BagPlayer(StartupParameterNode):
         out = [t for t, p in self.pubs.items() if need > 0 and p.get_subscription_count() < need]
         if self.params['wait_ready']:
             out += [f'robot{r}/ready' for r in sorted(self.robots - self.ready)]
+        need_end = self.params['wait_end_subscribers']
+        if need_end > 0 and self.end_pub.get_subscription_count() < need_end:
+            out.append(f'{need_end} subscriber(s) of replay_end (the evaluator)')
         return out
 
     def wait_for_team(self, stop: StopSignal) -> bool:
@@ -185,7 +191,8 @@ class BagPlayer(StartupParameterNode):
                 next_note += 5.0
                 self.get_logger().info(
                     f'waiting for {_brief(missing)} (at most {self.params["wait_timeout"]} s; '
-                    '-p wait_ready:=false / -p wait_subscribers:=0 play without)'
+                    '-p wait_ready:=false / wait_subscribers:=0 / wait_end_subscribers:=0 '
+                    'play without)'
                 )
         if missing:
             self.get_logger().warning(

@@ -119,18 +119,22 @@ class EvaluatorNode(StartupParameterNode):
         self.replay_end_ns: int | None = None
         self.last_pose_ns: dict[int, int] = {}
         self.last_input_wall = self.last_check = time.monotonic()
+        # always read (the player waits for this reader before it plays, wait_end_subscribers)
+        self.create_subscription(Time, 'replay_end', self.on_replay_end, LATCHED_QOS)
         if p['exit_after_replay']:
-            self.create_subscription(Time, 'replay_end', self.on_replay_end, LATCHED_QOS)
             self.create_timer(0.2, self.check_finished, clock=steady)
 
     def on_replay_end(self, msg: Time) -> None:
         """The player has played its last record."""
         self.replay_end_ns = convert.stamp_ns(msg)
         self.last_input_wall = time.monotonic()
-        self.get_logger().info(
-            f'replay ended at {self.replay_end_ns * 1e-9:.3f} s; finishing once every robot '
-            f'has published its pose up to it (at most {self.p["quiet_time"]} s of quiet)'
+        then = (
+            f'finishing once every robot has published its pose up to it (at most '
+            f'{self.p["quiet_time"]} s of quiet)'
+            if self.p['exit_after_replay']
+            else 'running on until stopped (exit_after_replay false)'
         )
+        self.get_logger().info(f'replay ended at {self.replay_end_ns * 1e-9:.3f} s; {then}')
 
     def lagging(self) -> list[int]:
         """Robots whose latest pose is more than 1 s of bag time before the replay's end."""

@@ -700,9 +700,17 @@ PLAYER_PARAMS: tuple[ParamSpec, ...] = (
         'robotN/ready (transient local) that it sees all its teammates.',
     ),
     ParamSpec(
+        'wait_end_subscribers',
+        1,
+        'Before playing, wait until replay_end has this many subscribers (the evaluator: it '
+        'reads the whole replay and reports after its end); 0: do not wait.',
+        at_least(0),
+    ),
+    ParamSpec(
         'wait_timeout',
         30.0,
-        'Longest wait for subscribers and ready agents [s]; then play anyway.',
+        'Longest wait for subscribers, ready agents and the replay_end subscribers [s]; then '
+        'play anyway.',
         at_least(0.0),
     ),
     ParamSpec(

@@ -68,6 +68,8 @@ def test_player_counts_order_and_clock(procs, tmp_path, storage):
             '-p',
             'wait_ready:=false',
             '-p',
+            'wait_end_subscribers:=0',
+            '-p',
             'drain_time:=0.5',
         ]
     )
@@ -151,6 +153,8 @@ def test_start_offset_still_publishes_the_latched_landmark_map(procs, tmp_path, 
             'topics:=["/landmarks","/robot1/odom_input"]',
             '-p',
             'wait_ready:=false',
+            '-p',
+            'wait_end_subscribers:=0',
             '-p',
             'drain_time:=0.5',
         ]

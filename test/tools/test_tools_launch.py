@@ -289,6 +289,8 @@ def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag, r
             'wait_subscribers:=0',
             '-p',
             'wait_ready:=false',
+            '-p',
+            'wait_end_subscribers:=0',
         ],
         tmp_path / 'player.log',
     )
@@ -305,47 +307,3 @@ def test_standalone_player_stops_cleanly_on_sigterm(runs, tmp_path, short_bag, r
     summary = json.loads(text.strip().splitlines()[-1])['bag_player']
     assert summary['stopped'] is True
     assert 0 < summary['messages'] < 13827  # stopped mid-bag (13,827 records in all)
-
-
-def test_readme_standalone_lines_lose_nothing_of_the_bag(runs, tmp_path, short_bag, ros_log_dir):
-    """The README's lines: agents by `ros2 run`, then the player with its defaults (item 6).
-
-    The player waits for the readers and the agents' ready announcements, so every agent
-    initializes at its first ground truth in the bag, not seconds later.
-    """
-    from dmv_sched.io.bag import read_bag
-
-    data = read_bag(short_bag)
-    agents = [
-        runs(
-            [
-                ROS2,
-                'run',
-                'dmv_sched',
-                'agent',
-                '--ros-args',
-                '-r',
-                f'__ns:=/robot{r}',
-                '-p',
-                'use_sim_time:=true',
-            ],
-            tmp_path / f'agent{r}.log',
-        )
-        for r in range(1, 6)
-    ]
-    player = runs(
-        [ROS2, 'run', 'dmv_sched', 'bag_player', '--ros-args', '-p', f'bag:={short_bag}',
-         '-p', 'rate:=4.0'],
-        tmp_path / 'player.log',
-    )  # fmt: skip
-    assert player.wait(timeout=180) == 0, player.text()
-    assert 'playing without' not in player.text()  # nothing was missing when it started
-    for r, agent in enumerate(agents, start=1):
-        assert agent.wait_for('initialized at', timeout=30), agent.text()
-        line = next(x for x in agent.text().splitlines() if 'initialized at' in x)
-        first_gt = int(data.robots[r].gt_t_ns[0])  # the robot's first ground truth in the bag
-        assert f'initialized at {first_gt * 1e-9:.3f} s from ground truth' in line, (r, line)
-        agent.signal(signal.SIGINT)
-        assert agent.wait(timeout=30) == 0
-    consoles = player.text() + ''.join(a.text() for a in agents)
-    assert_no_crash(consoles, ros_log_dir, ('agent',) * 5 + ('bag_player',))

@@ -157,6 +157,7 @@ def run_team_over_dds(args) -> TeamResult:
             # delay; launch/team.launch.py relies on the same); after 60 s it plays anyway
             'wait_subscribers': 1,
             'wait_ready': True,
+            'wait_end_subscribers': 1,  # the evaluator, there from the first record
             'wait_timeout': 60.0,
             'start_delay': 3.0,
             'drain_time': 1.0,
