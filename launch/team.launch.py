@@ -5,8 +5,10 @@
     ros2 launch dmv_sched team.launch.py --show-args     # every argument with its default
 
 The same processes, with the same parameters, that ``dmv-sched team`` starts: one agent per
-robot in namespace ``robotN`` (parameters from ``params_file``, then the arguments), the
-evaluator and the bag player, all with ``use_sim_time``. The player plays once every agent
+robot in namespace ``robotN`` (parameters from ``params_file``, then those the team runner
+sets, rendered by the same function from the arguments: :func:`agent_parameters`), the
+evaluator and the bag player, all with ``use_sim_time``; the replay's wall-time waits
+default to the team runner's (``REPLAY_WAITS``). The player plays once every agent
 has announced on ``robotN/ready`` (transient local) that it sees all its teammates. When the
 replay has ended (the player's ``replay_end``) and the agents have been quiet for
 ``quiet_time``, the evaluator writes its report to ``output`` and exits, and the launch
@@ -16,6 +18,7 @@ relative, so a parent launch can push a namespace (``PushRosNamespace``) around 
 """
 
 import os
+from types import SimpleNamespace
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -32,6 +35,10 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from dmv_sched.ros.team import REPLAY_WAITS
+
+_WAITS = REPLAY_WAITS  # the replay's wall-time waits, as dmv-sched team's
+
 #: argument -> (default, description); defaults are those of `dmv-sched team` where it has one
 ARGUMENTS = {
     'bag': (None, 'rosbag2 bag to play (dmv-sched utias2bag / synth2bag)'),
@@ -45,8 +52,11 @@ ARGUMENTS = {
     'metadata_variant': ('trace', 'metadata the agents broadcast (trace, position_cov)'),
     'belief_form': ('full', 'form of the beliefs exchanged (full, compact)'),
     'metadata_rate': ('10.0', 'metadata broadcast rate [Hz of message time]'),
-    'belief_timeout': ('2.0', 'give a belief request up after this long [s]'),
-    'belief_wait': ('0.6', 'accept a predicted belief after this long [s]'),
+    'belief_timeout': (str(_WAITS['belief_timeout']), 'give a belief request up after [s]'),
+    'belief_wait': (str(_WAITS['belief_wait']), 'accept a predicted belief after this long [s]'),
+    'metadata_wait': (str(_WAITS['metadata_wait']), "a step's wait for teammates' metadata [s]"),
+    'publish_tf': ('false', 'agents publish /tf (a replay has no robot frames: off as in team)'),
+    'executor': ('single_threaded', "every node's executor (single_threaded, events)"),
     'start_time_ns': ('auto', "start of agents and evaluator [ns]; auto: the engine's"),
     'start_delay': ('3.0', 'wall time between the team being ready and the replay [s]'),
     'wait_timeout': ('60.0', 'longest wait for the team to be ready [s]; then play anyway'),
@@ -79,6 +89,41 @@ def _start_time_ns(bag: str) -> int:
         return 0
 
 
+def agent_parameters(get: dict, robots: list[int], t_start: int) -> dict[int, dict]:
+    """Each agent's parameters over the params file: those ``dmv-sched team`` sets.
+
+    ``get``: the launch arguments (name -> text). They are read into the options
+    ``dmv-sched team`` has and rendered by its own functions
+    (:func:`dmv_sched.ros.team.settings.runner_agent_parameters`), so the two cannot drift
+    apart; then the launch's own switches (sim time, markers, TF).
+    """
+    from dmv_sched.ros.team.settings import runner_agent_parameters, team_settings
+
+    opts = SimpleNamespace(
+        scheduler=get['scheduler'],
+        q=int(get['q']),
+        landmarks_for=get['landmarks_for'],
+        metadata_variant=get['metadata_variant'],
+        belief_form=get['belief_form'],
+        metadata_rate=float(get['metadata_rate']),
+        belief_timeout=float(get['belief_timeout']),
+        belief_wait=float(get['belief_wait']),
+        metadata_wait=float(get['metadata_wait']),
+        executor=get['executor'],
+    )
+    settings = team_settings(opts)
+    out = {}
+    for r in robots:
+        params = runner_agent_parameters(settings, opts, r, tuple(robots), t_start)
+        params.update(
+            use_sim_time=_bool(get['use_sim_time']),
+            publish_markers=_bool(get['publish_markers']),
+            publish_tf=_bool(get['publish_tf']),
+        )
+        out[r] = params
+    return out
+
+
 def _team(context):
     get = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
     robots = _ids(get['robots'])
@@ -89,31 +134,14 @@ def _team(context):
     t_start = (
         _start_time_ns(get['bag']) if get['start_time_ns'] == 'auto' else int(get['start_time_ns'])
     )
+    per_robot = agent_parameters(get, robots, t_start)
     agents = [
         Node(
             package='dmv_sched',
             executable='agent',
             namespace=f'robot{r}',
             name='agent',
-            parameters=[
-                params_file,
-                {
-                    'use_sim_time': sim_time,
-                    'robot_id': r,
-                    'team': robots,
-                    'scheduler': get['scheduler'],
-                    'max_measurements': int(get['q']),
-                    'use_landmarks': r in landmarks_for,
-                    'metadata_variant': get['metadata_variant'],
-                    'belief_form': get['belief_form'],
-                    'metadata_rate': float(get['metadata_rate']),
-                    'belief_timeout': float(get['belief_timeout']),
-                    'belief_wait': float(get['belief_wait']),
-                    'start_time_ns': t_start,
-                    'random_seed': 0,
-                    'publish_markers': _bool(get['publish_markers']),
-                },
-            ],
+            parameters=[params_file, per_robot[r]],
             output='screen',
         )
         for r in robots
@@ -133,6 +161,7 @@ def _team(context):
                 'start_time_ns': t_start,
                 'exit_after_replay': True,
                 'quiet_time': float(get['quiet_time']),
+                'executor': get['executor'],
             }
         ],
         output='screen',
@@ -162,6 +191,7 @@ def _team(context):
                 'wait_timeout': float(get['wait_timeout']),
                 'start_delay': float(get['start_delay']),
                 'drain_time': 1.0,
+                'executor': get['executor'],
             }
         ],
         output='screen',

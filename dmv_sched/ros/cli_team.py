@@ -12,6 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
+from dmv_sched.ros.team import REPLAY_WAITS
+
 DESCRIPTION = """``dmv-sched team``: the whole system over DDS, as separate processes.
 
 Starts the evaluator, one ``agent`` process per robot (namespace ``/robotN``)
@@ -80,30 +82,28 @@ def add_parser(subparsers, name: str, help_text: str):
         default=10.0,
         help='metadata broadcasts per second of message time (default 10)',
     )
-    # The wall-time waits of a replay are longer than a robot's: a replay runs faster than
-    # real time on a shared machine, and a teammate that lags is a teammate to wait for
-    # (a dead one stops being a candidate after metadata_max_age of message time). Measured
-    # at load 11 on 2 cores, 5x: with the robot's 0.5 s metadata wait, 1-4 steps per agent
-    # went ahead without a teammate's metadata and 3.3% of the decisions differed.
+    # the wall-time waits of a replay (REPLAY_WAITS: the launch file's defaults too)
     p.add_argument(
         '--belief-timeout',
         type=float,
-        default=4.0,
-        help='GetBelief timeout [s wall] (default 4.0: replays run faster than real '
-        'time, so a lagging teammate needs more wall time than on a robot)',
+        default=REPLAY_WAITS['belief_timeout'],
+        help=f'GetBelief timeout [s wall] (default {REPLAY_WAITS["belief_timeout"]}: replays '
+        'run faster than real time, so a lagging teammate needs more wall time than on a robot)',
     )
     p.add_argument(
         '--belief-wait',
         type=float,
-        default=2.0,
-        help='wait for a lagging teammate before accepting a prediction [s wall] (default 2.0)',
+        default=REPLAY_WAITS['belief_wait'],
+        help='wait for a lagging teammate before accepting a prediction [s wall] '
+        f'(default {REPLAY_WAITS["belief_wait"]})',
     )
     p.add_argument(
         '--metadata-wait',
         type=float,
-        default=3.0,
+        default=REPLAY_WAITS['metadata_wait'],
         help="a step's wait for its teammates' metadata stamped at or after it [s wall] "
-        '(default 3.0; the agent parameter metadata_wait, 0.5 on a robot)',
+        f'(default {REPLAY_WAITS["metadata_wait"]}; the agent parameter metadata_wait, 0.5 on '
+        'a robot)',
     )
     p.add_argument(
         '--executor',

@@ -24,11 +24,13 @@ from dmv_sched.ros.team.report import decision_agreement
 
 from .conftest import ROS2, assert_no_crash
 
-# Seven Python processes on two shared cores: one retry for timing (a wrong result fails
-# twice); the assertions are on results, not on wall time. The launch-vs-team comparison
-# gives the launch the replay's wall-clock waits (replay_waits); at load ~12 (2026-12-19)
-# it and the bad-bag test still failed without a rerun, so the marker stays.
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.flaky(reruns=1)]
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+#: Seven Python processes on two shared cores: one retry for timing (a wrong result fails
+#: twice) on the tests whose cause is not yet found; at load ~12 (2026-12-19) the bad-bag
+#: test failed without one. Not on the launch-vs-team comparison (the launch now starts the
+#: agents with the team's parameters, test_tools_launch_params.py, and the player waits
+#: for the evaluator) nor on Ctrl-C (a signal during the interpreter's finalization: fixed).
+RERUN = pytest.mark.flaky(reruns=1)
 
 RATE = '2.0'
 NODES = 7  # evaluator, 5 agents, bag player
@@ -57,27 +59,11 @@ def assert_clean(text: str, log_dir: Path, nodes: tuple[str, ...] = TEAM) -> Non
     assert 'process has died' not in text, text[-4000:]
 
 
-def replay_waits(tmp_path: Path) -> list[str]:
-    """Launch arguments giving the agents the wall-clock waits ``dmv-sched team`` replays with.
-
-    A robot waits 0.5 s for a teammate's metadata and 1 s for a belief (config/agent.yaml);
-    a replay faster than real time on a shared machine can starve an agent longer, and it
-    then decides without that teammate, so its decisions would depend on the machine's load.
-    ``dmv-sched team`` waits 3.0 / 2.0 / 4.0 s (metadata, belief prediction, belief
-    timeout): with the same waits the launch makes the same decisions on a loaded machine.
-    """
-    text = (Path(__file__).resolve().parents[2] / 'config' / 'agent.yaml').read_text()
-    assert text.count('metadata_wait: 0.5') == 1
-    params = tmp_path / 'agent_replay.yaml'
-    params.write_text(text.replace('metadata_wait: 0.5', 'metadata_wait: 3.0'))
-    return [f'params_file:={params}', 'belief_timeout:=4.0', 'belief_wait:=2.0']
-
-
 def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(
     runs, tmp_path, short_bag, ros_log_dir
 ):
     out = tmp_path / 'launch.json'
-    run = runs(launch(short_bag, out, *replay_waits(tmp_path)), tmp_path / 'launch.log')
+    run = runs(launch(short_bag, out), tmp_path / 'launch.log')
     assert run.wait(timeout=300) == 0, run.text()[-4000:]
     text = run.text()
     assert_clean(text, ros_log_dir)
@@ -121,7 +107,9 @@ def test_launch_ends_by_itself_with_the_report_of_dmv_sched_team(
 def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag, ros_log_dir):
     """Ctrl-C (SIGINT to the process group) mid-replay; meanwhile ros2 param and topic echo."""
     out = tmp_path / 'launch.json'
-    run = runs(launch(short_bag, out, rate='0.5'), tmp_path / 'launch.log')
+    # 0.2x: the 20 s bag lasts 100 s, longer than the four ros2 CLI calls below take at load
+    # ~11 (at 0.5x the replay had ended before the Ctrl-C); the test ends at the Ctrl-C
+    run = runs(launch(short_bag, out, rate='0.2'), tmp_path / 'launch.log')
     assert run.wait_for('PLAYING', timeout=120), run.text()[-4000:]
     env = os.environ.copy()
     # the player spins while it plays: its parameter services answer (issue 15, item 4)
@@ -134,7 +122,7 @@ def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag, r
     )
     assert got.returncode == 0, got.stderr
     assert_no_crash(got.stdout + got.stderr, ros_log_dir)
-    assert 'Double value is: 0.5' in got.stdout, got.stdout
+    assert 'Double value is: 0.2' in got.stdout, got.stdout
     # and so do ~/pause and ~/resume (std_srvs/Trigger, as rosbag2's player has)
     for service, word in (('pause', 'paused'), ('resume', 'resumed')):
         res = subprocess.run(
@@ -170,6 +158,7 @@ def test_ctrl_c_mid_replay_every_process_exits_zero(runs, tmp_path, short_bag, r
     assert rep['decisions'] > 0
 
 
+@RERUN
 def test_bad_bag_path_ends_the_launch_with_the_players_one_line_error(runs, tmp_path, ros_log_dir):
     run = runs(launch(tmp_path / 'no_such_bag', tmp_path / 'r.json'), tmp_path / 'launch.log')
     run.wait(timeout=120)
@@ -182,6 +171,7 @@ def test_bad_bag_path_ends_the_launch_with_the_players_one_line_error(runs, tmp_
     assert text.count('process has finished cleanly') == NODES - 1, text[-4000:]
 
 
+@RERUN
 def test_a_namespace_pushed_by_a_parent_launch_moves_the_whole_team(
     runs, tmp_path, short_bag, ros_log_dir
 ):
@@ -213,6 +203,7 @@ def test_a_namespace_pushed_by_a_parent_launch_moves_the_whole_team(
     assert rep['decisions'] > 20  # teammates found each other under /team_a
 
 
+@RERUN
 def test_ros2_run_agent_with_params_file_and_remaps(runs, tmp_path, ros_log_dir):
     params = tmp_path / 'agent.yaml'
     params.write_text(

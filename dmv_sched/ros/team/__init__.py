@@ -7,3 +7,12 @@ agent parameters), :mod:`.supervise` (processes), :mod:`.faults` (kill/restart),
 of a run). It drives ROS executables as processes and imports nothing of rclpy; the
 network test bed it may use lives apart in :mod:`dmv_sched.ros.testbed`.
 """
+
+#: The wall-time waits of a replay (``dmv-sched team``'s and the launch file's defaults):
+#: longer than a robot's (config/agent.yaml: metadata_wait 0.5, belief_wait 0.3,
+#: belief_timeout 1.0) because a replay runs faster than real time on a shared machine, and
+#: a teammate that lags is a teammate to wait for (a dead one stops being a candidate after
+#: metadata_max_age of message time). Measured at load 11 on 2 cores, 5x: with the robot's
+#: 0.5 s metadata wait, 1-4 steps per agent went ahead without a teammate's metadata and
+#: 3.3% of the decisions differed. One table, so launch and team wait alike.
+REPLAY_WAITS = {'belief_timeout': 4.0, 'belief_wait': 2.0, 'metadata_wait': 3.0}
