@@ -25,7 +25,9 @@ FAMILY_EPOCHS = 40
 #: rows kept (0: all), batch, early-stopping patience (0: off). The lean pipeline
 #: (``--family-seeds 4 --run-seconds 120 --max-rows 80000 --batch-size 512 --patience 4``)
 #: takes a sixth of the CPU but ranks worse on the val families (bench/RESULTS_learning.md,
-#: "Training from scratch: time"), so it is not the default
+#: "Training from scratch: time"), so it is not the default; nor are 6 instances of 120 s with
+#: 40 epochs and patience 8 (6.8-8.8 CPU-min, val regret 1.02-1.05 % against 0.98 %: "Between
+#: the lean and the shipped pipelines")
 FAMILY_SEEDS = 6
 FAMILY_RUN_S = 0.0
 FAMILY_MAX_ROWS = 0
