@@ -74,9 +74,16 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 vpy="$venv/bin/python"
 export PIP_DISABLE_PIP_VERSION_CHECK=1
+# The tools' two PyPI dependencies (their install.sh asks for them too) join this one pip
+# run: one resolution and index round instead of two.
+tool_deps=()
+if [ -f "$tools/install.sh" ]; then tool_deps=(osrf-pycommon psutil); fi
 say "installing ROS 2 Jazzy wheels and Python packages (requirements/*.txt)"
-"$vpy" -m pip install --quiet -r "$repo/requirements/ros.txt" -r "$repo/requirements/runtime.txt" \
-  -r "$repo/requirements/dev.txt" 2>&1 | grep -v -E "is ignored: it is neither a file nor a directory" >&2 || true
+# --no-compile: pip would byte-compile all ~7,000 modules of the venv (47 s of CPU measured
+# here); Python compiles the ones a run imports on first use instead.
+"$vpy" -m pip install --quiet --no-compile -r "$repo/requirements/ros.txt" \
+  -r "$repo/requirements/runtime.txt" -r "$repo/requirements/dev.txt" "${tool_deps[@]}" 2>&1 \
+  | grep -v -E "is ignored: it is neither a file nor a directory" >&2 || true
 "$vpy" -c 'import rclpy, rosbags, onnxruntime, scipy' \
   || die "the Python packages did not install; see pip's messages above"
 
@@ -112,9 +119,18 @@ PTH
 # where the venv has none, build ros_compat/tf2_msgs (its public definition) beside
 # msg_defs/, so the agent runs the code path of a full install, which has its own.
 extra_paths=()
+tf2_compat=0
 if ! "$vpy" -c 'import tf2_msgs.msg' 2>/dev/null || [ -f "$venv/share/tf2_msgs/.dmv_sched_compat" ]; then
   extra_paths+=("$repo/ros_compat/tf2_msgs")
+  tf2_compat=1
   say "tf2_msgs is not installed (not among the PyPI wheels): building ros_compat/tf2_msgs (TFMessage)"
+fi
+# With the tools: their interface package (composition_interfaces, which launch_ros
+# imports) is built in the same colcon run, beside ours (no dependency between them, so
+# in parallel); their install.sh then finds it importable and skips its own build.
+if [ -f "$tools/install.sh" ] && [ -d "$tools/src/composition_interfaces" ] \
+  && ! "$vpy" -c 'import composition_interfaces.srv' 2>/dev/null; then
+  extra_paths+=("$tools/src/composition_interfaces")
 fi
 say "building dmv_sched_interfaces and dmv_sched with colcon"
 (
@@ -132,7 +148,7 @@ say "building dmv_sched_interfaces and dmv_sched with colcon"
 echo "$repo/build/dmv_sched" > "$site/dmv_sched_develop.pth"
 ln -sf ../lib/dmv_sched/dmv-sched "$venv/bin/dmv-sched"
 
-if [ "${#extra_paths[@]}" -gt 0 ]; then touch "$venv/share/tf2_msgs/.dmv_sched_compat"; fi
+if [ "$tf2_compat" = 1 ]; then touch "$venv/share/tf2_msgs/.dmv_sched_compat"; fi
 "$vpy" -c 'import dmv_sched_interfaces.msg, dmv_sched_interfaces.srv, tf2_msgs.msg, dmv_sched' \
   || die "the built packages do not import; see the colcon log under $repo/log/latest_build"
 

@@ -99,13 +99,18 @@ _FUZZ_SHARES: list[str] = []
 
 
 @pytest.fixture
-def fuzz_share():
-    """record(name, accepted, total, minimum): report a fuzz test's accepted share, assert it."""
+def fuzz_share(record_property):
+    """record(name, accepted, total, minimum): report a fuzz test's accepted share, assert it.
+
+    The line travels as a property of the test's report, so the summary has it also when
+    the test ran in a pytest-xdist worker (scripts/test.sh runs the in-process tests so).
+    """
 
     def record(name: str, accepted: int, total: int, minimum: float) -> None:
         share = accepted / total if total else 0.0
-        _FUZZ_SHARES.append(
-            f'{name}: {accepted} of {total} generated inputs accepted ({share:.0%})'
+        record_property(
+            'dmv_fuzz_share',
+            f'{name}: {accepted} of {total} generated inputs accepted ({share:.0%})',
         )
         assert share >= minimum, (
             f'{name}: only {share:.0%} of {total} generated inputs were accepted '
@@ -142,6 +147,12 @@ def short_synth(short_real):
     from dmv_sched.io.synthetic import synthesize_measurements
 
     return synthesize_measurements(short_real, 1.0, seed=3)
+
+
+def pytest_runtest_logreport(report):
+    """Collect the fuzz tests' accepted shares (from this process or an xdist worker)."""
+    if report.when == 'call':
+        _FUZZ_SHARES.extend(v for k, v in report.user_properties if k == 'dmv_fuzz_share')
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -155,14 +155,17 @@ def test_payload_by_m_and_local_exact_payload(short_synth):
 
 @pytest.mark.slow
 def test_compact_equals_full_over_the_paper_scenario(ds6):
-    """All of Dataset 6, synthetic 1 Hz (the paper scenario): estimates identical to 1e-12."""
+    """The first 300 s of Dataset 6, synthetic 1 Hz (the paper scenario): estimates identical
+    to 1e-12, every decision the same (a third of the dataset: over 1,200 decisions, every robot
+    through its start-up, landmark updates and gated steps; the whole 900 s took 154 s of
+    the suite for the same assertions)."""
     from dmv_sched.io.synthetic import synthesize_measurements
 
-    ds = synthesize_measurements(ds6, 1.0, seed=0)
+    ds = synthesize_measurements(ds6.slice(0.0, 300.0), 1.0, seed=0)
     kw = {'scheduler': 'local_exact', 'landmarks_for': (1, 2), 'oracle': False}
     full = run_team(ds, EngineConfig(belief_form='full', **kw))
     compact = run_team(ds, EngineConfig(belief_form='compact', **kw))
-    assert len(full.decisions) > 4000
+    assert len(full.decisions) > 1200
     assert [d.chosen for d in full.decisions] == [d.chosen for d in compact.decisions]
     _same_tracks(full, compact, 1e-12)
     assert compact.summary()['payload_floats_per_step'] < full.summary()['payload_floats_per_step']

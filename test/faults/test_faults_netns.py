@@ -13,6 +13,7 @@ from dmv_sched.ros.testbed.netns import NetnsHosts
 from dmv_sched.ros.testbed.probe import RECEIVER, SENDER
 
 pytestmark = [
+    pytest.mark.ros,
     pytest.mark.netns,
     pytest.mark.slow,
     pytest.mark.skipif(

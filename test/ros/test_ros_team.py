@@ -220,45 +220,47 @@ def test_replay_from_the_first_second_of_the_dataset_matches_offline_engine(proc
     shutil.rmtree(tmp_path / 'logs', ignore_errors=True)
 
 
-def test_killed_agent_is_skipped_and_the_run_completes(procs, tmp_path):
-    rep = team(procs, tmp_path, '--scheduler', 'sg', '--kill', '3@4')
+def test_killed_agent_is_skipped_then_used_again_once_restarted(procs, tmp_path):
+    # One run for both faults (a kill, then the restart 2.5 s later): at 3x the 60 s
+    # window plays for 20 s of wall time, so the restarted agent (its Python start-up
+    # takes seconds on a loaded machine) is back with most of the replay still to come;
+    # at 5x a slow start-up left it a second or less and it saw no ground truth to
+    # initialize from before the end (KeyError 'initializations' in CI, 2026-12-19).
+    rep = team(
+        procs, tmp_path, '--scheduler', 'sg', '--rate', '3', '--kill', '3@4', '--restart', '2.5'
+    )
     ros = rep['ros']
     assert rep['faults']['killed_robot'] == 3
-    # the others stopped counting robot 3 as a candidate once its metadata went stale
-    # (or timed out on it in between), and kept localizing
+    assert rep['faults']['restarted_at_wall_s'] is not None
+    # while it was gone the others stopped counting robot 3 as a candidate once its
+    # metadata went stale (or timed out on it in between), and kept localizing
     for name in ('agent1', 'agent2', 'agent4', 'agent5'):
         c = rep['agents'][name]
         skipped = c.get('core_rejected_stale_metadata', 0) + c.get('belief_timeouts', 0)
         assert skipped > 0, (name, c)
+    # the restarted agent re-initialized from its documented prior (ground truth here)
+    assert rep['agents']['agent3_restarted'].get('initializations') == 1, rep['agents']
+    detail = ros['decisions_detail']  # [stamp s, robot, candidates, chosen]
+    t3 = sorted(d[0] for d in detail if d[1] != 3 and 3 in d[3])
+    assert t3, 'robot 3 was never chosen'
+    gap, at = max((b - a, a) for a, b in zip(t3, t3[1:], strict=False))
+    # while it was gone the others did not choose it (a gap of several seconds of data
+    # time while decisions went on) ...
+    assert gap >= 5.0, (gap, at)
+    others = [d for d in detail if at < d[0] < at + gap and d[1] != 3]
+    assert len(others) >= 10
+    # ... and once its metadata was fresh again they chose it again, repeatedly
+    assert sum(t >= at + gap for t in t3) >= 5, (gap, at, t3[-10:])
     assert ros['decisions'] > 150
     # the survivors' accuracy against the same window without the fault (clean) and
-    # without cooperation (none), pooled over robots 1, 2, 4, 5; measured 2026-12-17:
-    # fault 0.123 m, clean 0.111 m, none 0.293 m (0.93 of the gain kept)
+    # without cooperation (none), pooled over robots 1, 2, 4, 5; measured 2026-12-17 for
+    # the kill alone: fault 0.123 m, clean 0.111 m, none 0.293 m (0.93 of the gain kept)
     robots = ('1', '2', '4', '5')
     fault = pooled_rmse(ros, robots)
     clean, none = references(rep, robots)
     assert clean < none
     assert none - fault >= 0.5 * (none - clean), (fault, clean, none)  # most of the gain kept
     assert fault <= 1.5 * clean, (fault, clean, none)
-
-
-def test_restarted_agent_is_used_again(procs, tmp_path):
-    rep = team(procs, tmp_path, '--scheduler', 'sg', '--kill', '3@4', '--restart', '2.5')
-    assert rep['faults']['restarted_at_wall_s'] is not None
-    # the restarted agent re-initialized from its documented prior (ground truth here)
-    assert rep['agents']['agent3_restarted']['initializations'] == 1
-    detail = rep['ros']['decisions_detail']  # [stamp s, robot, candidates, chosen]
-    t3 = sorted(d[0] for d in detail if d[1] != 3 and 3 in d[3])
-    assert t3, 'robot 3 was never chosen'
-    gaps = [(b - a, a) for a, b in zip(t3, t3[1:], strict=False)]
-    gap, at = max(gaps)
-    # while it was gone the others did not choose it (a gap of several seconds of data
-    # time while decisions went on) ...
-    assert gap >= 5.0, gaps[-5:]
-    others = [d for d in detail if at < d[0] < at + gap and d[1] != 3]
-    assert len(others) >= 10
-    # ... and once its metadata was fresh again they chose it again
-    assert t3[-1] > at + gap - 1e-9
 
 
 def test_time_jump_back_resets_cleanly(procs, tmp_path):
