@@ -55,28 +55,10 @@ def team(procs, tmp_path, *args: str) -> dict:
     return json.loads(out.read_text())
 
 
-# One rerun, the cause measured but not removed: at load ~12 on 2 cores (2026-12-19) the
-# evaluator's host received 6,212 of the 10,293 ground-truth samples (every agent all of
-# its odometry), so the 5% RMSE match judged a part of the window and failed without a
-# rerun (test_ros_team.py says more). A wrong result fails both runs.
-@pytest.mark.flaky(reruns=1)
-def test_team_across_network_namespaces_matches_offline(procs, tmp_path):
-    before = leftovers()
-    rep = team(procs, tmp_path, '--rate', '5', '--compare')
-    # every host's traffic went through its own veth, both ways
-    traffic = rep['netns_traffic']
-    assert set(traffic) == {'evaluator', 'bag_player', *(f'agent{r}' for r in range(1, 6))}
-    for host, t in traffic.items():
-        assert t['rx_bytes'] > 50_000 and t['tx_bytes'] > 50_000, (host, t)
-    # the estimate is the offline engine's, the requests all answered
-    assert rep['rmse_relative_difference'] < 0.05
-    assert rep['ros']['failed_requests'] == 0
-    # nothing left behind: namespaces, veths, bridge
-    assert leftovers() == before
-
-
 @pytest.mark.skipif(shutil.which('nft') is None, reason='lossy links need nftables (nft)')
-@pytest.mark.parametrize('loss', [10, 30])
+# 30% only: the 10% case (README: 0.08% from the clean figure) asserted the same with a
+# milder loss and cost the suite a whole 15 s replay plus start-up
+@pytest.mark.parametrize('loss', [30])
 def test_team_over_lossy_links_completes_and_reports(procs, tmp_path, loss):
     rep = team(procs, tmp_path, '--loss', str(loss), '--rate', '2')
     assert rep['loss_percent'] == loss
@@ -132,10 +114,18 @@ def test_link_emulator_delays_datagrams_between_namespaces(procs):
     assert leftovers() == before
 
 
-def test_team_over_delayed_links_completes_and_reports(procs, tmp_path):
-    rep = team(procs, tmp_path, '--delay', '50', '--jitter', '10', '--rate', '2')
+# One rerun, the cause measured but not removed: at load ~12 on 2 cores (2026-12-19) the
+# evaluator's host received 6,212 of the 10,293 ground-truth samples (every agent all of
+# its odometry), so the 5% RMSE match judged a part of the window and failed without a
+# rerun (test_ros_team.py says more). A wrong result fails both runs.
+@pytest.mark.flaky(reruns=1)
+def test_team_across_network_namespaces_with_delayed_links_matches_offline(procs, tmp_path):
+    """Separate hosts and 50 ms +- 10 ms links in one run (they were two runs, the first
+    without delay: a link that delays nothing is the same path with 0 ms)."""
+    before = leftovers()
+    rep = team(procs, tmp_path, '--delay', '50', '--jitter', '10', '--rate', '2', '--compare')
     assert rep['delay_ms'] == 50 and rep['jitter_ms'] == 10
-    # every host's traffic crossed the hub, both ways
+    # every host's traffic went through its own veth and crossed the hub, both ways
     traffic = rep['netns_traffic']
     assert set(traffic) == {'evaluator', 'bag_player', *(f'agent{r}' for r in range(1, 6))}
     for host, t in traffic.items():
@@ -143,16 +133,14 @@ def test_team_over_delayed_links_completes_and_reports(procs, tmp_path):
     hub = rep['link_emulator']
     assert hub is not None and hub['delay_ms'] == 50 and hub['queue_dropped'] == 0
     ros = rep['ros']
-    # it kept localizing and every agent kept deciding: RMSE against the same window
-    # without delay (clean, 0.106 m) and without cooperation (none, 0.122 m); measured
-    # 2026-12-17: 0.1056 m, the clean figure to 4 digits (150 decisions)
-    robots = tuple(str(r) for r in range(1, 6))
-    fault = pooled_rmse(ros, robots)
-    clean, none = references(rep, robots)
-    assert none - fault >= 0.5 * (none - clean), (fault, clean, none)
-    assert fault <= 1.25 * clean, (fault, clean, none)
+    # the estimate is the offline engine's (measured 2026-12-17 with the delay: 150
+    # decisions, 100% identical, 0.00%), every request answered, every agent deciding
+    assert rep['rmse_relative_difference'] < 0.05, (ros['rmse_position_m'], rep['offline'])
+    assert rep['decision_agreement'] >= 0.9, rep['decision_agreement']
+    assert ros['failed_requests'] == 0
     assert {d[1] for d in ros['decisions_detail']} == set(range(1, 6))
     assert set(rep['agents']) == {f'agent{r}' for r in range(1, 6)}
     for name, counters in rep['agents'].items():
         assert counters.get('measurement_steps', 0) > 0, (name, counters)
-    assert leftovers() == []
+    # nothing left behind: namespaces, veths, bridge, hub
+    assert leftovers() == before
