@@ -190,7 +190,7 @@ def _team(context):
                 'wait_end_subscribers': 1,  # the evaluator reads the replay from its start
                 'wait_timeout': float(get['wait_timeout']),
                 'start_delay': float(get['start_delay']),
-                'drain_time': 1.0,
+                'drain_time': 30.0,  # at most: until every reader has acknowledged every record
                 'executor': get['executor'],
             }
         ],

@@ -286,6 +286,21 @@ class BagPlayer(StartupParameterNode):
             stop.sleep(target - now)
         return 0.0
 
+    def drain(self, stop: StopSignal) -> float:
+        """Stay up until every reliable reader has all the records; returns the wait [s].
+
+        At most ``drain_time``. A reader that fell behind (the evaluator reading five robots'
+        ground truth of a fast replay on a loaded machine) still has records to get from the
+        writers' histories; what it has not acknowledged when the player goes is lost.
+        """
+        from rclpy.duration import Duration
+
+        t0 = time.monotonic()
+        pending = list(self.pubs.values())
+        while pending and not stop and time.monotonic() - t0 < self.params['drain_time']:
+            pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=0.1))]
+        return round(time.monotonic() - t0, 3)
+
     def _summary(self, wall0: float, lag_max: float, stopped: bool = False) -> dict:
         wall = time.monotonic() - wall0
         total = sum(self.counts.values())
@@ -324,7 +339,7 @@ def _play(node: BagPlayer, stop: StopSignal) -> None:
     try:
         summary = node.play(stop)
         if not summary['stopped']:
-            stop.sleep(node.params['drain_time'])
+            summary['drain_s'] = node.drain(stop)
     finally:
         done.set()
         thread.join()

@@ -723,7 +723,8 @@ PLAYER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'drain_time',
         1.0,
-        'Wall time to stay up after the last message so reliable readers get it [s].',
+        'At most this wall time after the last message, until every reliable reader has '
+        'acknowledged every record (a reader behind loses what the player has not sent) [s].',
         at_least(0.0),
     ),
     EXECUTOR_PARAM,

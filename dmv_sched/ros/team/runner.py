@@ -160,7 +160,7 @@ def run_team_over_dds(args) -> TeamResult:
             'wait_end_subscribers': 1,  # the evaluator, there from the first record
             'wait_timeout': 60.0,
             'start_delay': 3.0,
-            'drain_time': 1.0,
+            'drain_time': 30.0,  # at most: until the evaluator has all the ground truth
             'loops': args.loops,
             'executor': args.executor,
         }
