@@ -91,6 +91,28 @@ def twist_stamped_from_cdr(raw: bytes) -> tuple[int, float, float]:
     return sec * 1_000_000_000 + nsec, v, w
 
 
+def pose_stamped_from_cdr(raw: bytes) -> tuple[int, str, float, float, float]:
+    """(stamp [ns], frame_id, x [m], y [m], yaw [rad]) of a serialized PoseStamped.
+
+    Like :func:`twist_stamped_from_cdr`, straight from the CDR bytes of a ``raw=True``
+    subscription: header as there, then the pose's seven doubles (position x y z,
+    orientation x y z w) from the next multiple of 8. Raises :class:`Rejected` (reason
+    ``bad_ground_truth``) for bytes that are not that.
+    """
+    import struct
+
+    try:
+        order = _CDR_ORDER[raw[1]]
+        sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
+        frame = raw[16 : 16 + max(n - 1, 0)].decode()
+        x, y, _, qx, qy, qz, qw = struct.unpack_from(order + '7d', raw, 4 + ((12 + n + 7) & ~7))
+    except (IndexError, KeyError, struct.error, UnicodeDecodeError) as err:
+        raise Rejected(
+            'bad_ground_truth', f'ground truth of {len(raw)} bytes is not a CDR PoseStamped ({err})'
+        ) from err
+    return sec * 1_000_000_000 + nsec, frame, x, y, quaternion_to_yaw(qx, qy, qz, qw)
+
+
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """Rotation about z by ``yaw`` as (x, y, z, w)."""
     return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))

@@ -97,8 +97,12 @@ class EvaluatorNode(StartupParameterNode):
                 lambda m, r=r: self.on_pose(r, m),
                 INPUT_QOS,
             )
-            self.create_subscription(
-                PoseStamped, f'{ns}/ground_truth', lambda m, r=r: self.on_gt(r, m), INPUT_QOS
+            self.create_subscription(  # raw: the busiest stream, read from its CDR bytes
+                PoseStamped,
+                f'{ns}/ground_truth',
+                lambda raw, r=r: self.on_gt(r, raw),
+                INPUT_QOS,
+                raw=True,
             )
             self.create_subscription(
                 ScheduleDecision,
@@ -231,23 +235,23 @@ class EvaluatorNode(StartupParameterNode):
         self.last_stamp = max(self.last_stamp, t)
         self.first_stamp = self.first_stamp or t
 
-    def on_gt(self, r: int, msg: PoseStamped) -> None:
-        """Record ground truth (input: the evaluator is not done while it still arrives).
+    def on_gt(self, r: int, raw: bytes) -> None:
+        """Record ground truth (CDR bytes of a PoseStamped; input: not done while it comes).
 
         Ground truth is the busiest stream (~75 Hz per robot, 5x in a replay): on a loaded
         machine a backlog of it can outlast the poses, and a report written while it still
-        arrives judges the estimate on a part of the window.
+        arrives judges the estimate on a part of the window. Read from the bytes
+        (:func:`convert.pose_stamped_from_cdr`), not deserialized: less CPU per sample.
         """
         self.last_input_wall = time.monotonic()
-        q = msg.pose.orientation
-        row = (
-            convert.stamp_ns(msg.header.stamp),
-            msg.pose.position.x,
-            msg.pose.position.y,
-            convert.quaternion_to_yaw(q.x, q.y, q.z, q.w),
-        )
+        try:
+            t, frame, x, y, yaw = convert.pose_stamped_from_cdr(raw)
+        except convert.Rejected as err:
+            self.counters[f'rejected_{err.reason}'] += 1
+            return
+        row = (t, x, y, yaw)
         self.gt[r].append(row)
-        self.gt_frame = msg.header.frame_id or 'map'
+        self.gt_frame = frame or 'map'
         if self.gt_paths is not None:
             self.gt_paths.frame_id = self.gt_frame
             self.gt_paths.add(r, *row)

@@ -362,3 +362,30 @@ def test_bytes_that_are_not_a_twist_stamped_are_rejected_as_bad_odometry(raw):
     with pytest.raises(convert.Rejected, match='not a CDR TwistStamped') as err:
         convert.twist_stamped_from_cdr(raw)
     assert err.value.reason == 'bad_odometry'
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'map', 'world', 'x' * 13])
+def test_pose_stamped_fields_read_from_cdr_match_the_deserialized_message(frame_id):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(len(frame_id))
+    m = PoseStamped()
+    m.header.frame_id = frame_id
+    m.header.stamp.sec, m.header.stamp.nanosec = 1248444825, 99_000_001
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = rng.normal(size=3).tolist()
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = q.tolist()
+    t_ns, frame, x, y, yaw = convert.pose_stamped_from_cdr(serialize_message(m))
+    assert (t_ns, frame) == (convert.stamp_ns(m.header.stamp), frame_id)
+    assert (x, y) == (m.pose.position.x, m.pose.position.y)
+    assert yaw == convert.quaternion_to_yaw(o.x, o.y, o.z, o.w)
+
+
+@pytest.mark.parametrize('raw', [b'', b'\x00\x01\x00\x00\x01', b'\x00\x07\x00\x00' + bytes(80)])
+def test_bytes_that_are_not_a_pose_stamped_are_rejected_as_bad_ground_truth(raw):
+    with pytest.raises(convert.Rejected, match='not a CDR PoseStamped') as err:
+        convert.pose_stamped_from_cdr(raw)
+    assert err.value.reason == 'bad_ground_truth'
