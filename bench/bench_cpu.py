@@ -7,7 +7,7 @@ PLAYING and ``--warmup`` s have passed, reads every process's user + system CPU 
 process's share of one core over that window (the bootstrapper's re-exec keeps the pid).
 
     .venv/bin/python bench/bench_cpu.py [--rate 1] [--window 30] [--executor events]
-        [--scheduler dnn] [--bag PATH] [--profile DIR]
+        [--scheduler dnn] [--bag PATH] [--profile DIR] [--threads]
 """
 
 import argparse
@@ -71,6 +71,25 @@ def cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
+def thread_cpu_s(pid: int) -> dict[str, float]:
+    """User + system CPU time of each thread of ``pid`` by thread name (summed) [s]."""
+    out: dict[str, float] = {}
+    try:
+        tids = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            stat = Path(f'/proc/{pid}/task/{tid}/stat').read_text()
+        except OSError:
+            continue
+        name = stat[stat.index('(') + 1 : stat.rindex(')')]
+        name = 'main' if tid == str(pid) else name
+        fields = stat.rpartition(')')[2].split()
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / TICK
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--rate', type=float, default=1.0)
@@ -83,6 +102,11 @@ def main() -> int:
         '--profile',
         help='also sample each process with py-spy (PY_SPY or py-spy on PATH) over the window '
         'and write DIR/NAME.txt (collapsed stacks; its own CPU is not counted)',
+    )
+    ap.add_argument(
+        '--threads',
+        action='store_true',
+        help="also break each process's CPU down by thread name (main: the Python thread)",
     )
     args = ap.parse_args()
     duration = (args.warmup + args.window + 5.0) * args.rate
@@ -118,8 +142,10 @@ def main() -> int:
                     )
                 )
         t0, c0 = time.monotonic(), {p: cpu_s(p) for p in pids}
+        th0 = {p: thread_cpu_s(p) for p in pids} if args.threads else {}
         time.sleep(args.window)
         t1, c1 = time.monotonic(), {p: cpu_s(p) for p in pids}
+        th1 = {p: thread_cpu_s(p) for p in pids} if args.threads else {}
         for spy_proc in spies:
             spy_proc.wait()
         err = proc.communicate()[1]
@@ -136,7 +162,12 @@ def main() -> int:
         if c0[p] is None or c1[p] is None:
             print(f'  {name:16s} ended during the window')
             continue
-        print(f'  {name:16s} {100 * (c1[p] - c0[p]) / wall:6.2f} % of one core')
+        used = c1[p] - c0[p]
+        print(f'  {name:16s} {100 * used / wall:6.2f} % of one core ({used:.2f} s CPU)')
+        if p in th1:
+            parts = {k: v - th0.get(p, {}).get(k, 0.0) for k, v in th1[p].items()}
+            parts = sorted(((v, k) for k, v in parts.items() if v > 0), reverse=True)
+            print('      ' + ', '.join(f'{k} {100 * v / wall:.2f}' for v, k in parts))
     return 0
 
 

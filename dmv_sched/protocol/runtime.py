@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
@@ -102,6 +102,9 @@ class RuntimeSettings:
     odometry_topic: str = 'odometry'
     teammate_names: Mapping[int, str] = dataclasses.field(default_factory=dict)
 
+
+#: Latencies kept per kind for the p50/p99 figures (the latest; older ones are dropped)
+LATENCY_SAMPLES = 5000
 
 #: Most inputs held before the initializing ground truth (20000: the stream readers' depth)
 INIT_HOLD_MAX = 20000
@@ -198,7 +201,12 @@ class AgentRuntime:
         self._init_input_seen = not settings.init_from_ground_truth
         self._wall0 = 0.0
         self.next_pose_ns: int | None = None
-        self.latency_ms: dict[str, list[float]] = {'propagation': [], 'measurement_step': []}
+        #: the latest LATENCY_SAMPLES wall latencies [ms] of each kind (bounded: a long run
+        #: must not grow them), and how many were measured in all
+        self.latency_ms: dict[str, deque[float]] = {
+            k: deque(maxlen=LATENCY_SAMPLES) for k in ('propagation', 'measurement_step')
+        }
+        self.latency_n: Counter[str] = Counter()
         self.map_watch = MapWatch(core_config.use_landmarks)
         # health (diagnostics over a recent window, stale inputs)
         self.started = clock()
@@ -367,7 +375,7 @@ class AgentRuntime:
             except CoreError as err:
                 self.reject('odometry_out_of_order', str(err))
                 return
-            self.latency_ms['propagation'].append((self.perf() - w0) * 1e3)
+            self._latency('propagation', (self.perf() - w0) * 1e3)
             self._after_event(propagated=True)
             warning = self.map_watch.check(t)
             if warning:
@@ -592,7 +600,7 @@ class AgentRuntime:
         self.step = None
         self.requests.end()
         wall_ms = (self.perf() - self._wall0) * 1e3
-        self.latency_ms['measurement_step'].append(wall_ms)
+        self._latency('measurement_step', wall_ms)
         self.counters['measurement_steps'] += 1
         if rep.candidates:
             self.out.publish_decision(rep, self._cost(rep, wall_ms))
@@ -633,16 +641,24 @@ class AgentRuntime:
         b = self.core.belief
         return {'stamp_ns': b.stamp_ns, 'x': b.x.tolist(), 'P': b.P.tolist()}
 
+    def _latency(self, key: str, ms: float) -> None:
+        """One wall latency [ms] of ``key`` (the window keeps the latest)."""
+        self.latency_ms[key].append(ms)
+        self.latency_n[key] += 1
+
     def latency_summary(self) -> dict[str, dict[str, float]]:
-        """p50/p99 wall latency [ms] of propagation and of measurement steps (last 5000)."""
+        """p50/p99 wall latency [ms] of propagation and of measurement steps.
+
+        Over the latest :data:`LATENCY_SAMPLES` of each; ``n`` counts all measured.
+        """
         out = {}
         for key, samples in self.latency_ms.items():
             if samples:
-                a = np.asarray(samples[-5000:])
+                a = np.fromiter(samples, dtype=float, count=len(samples))
                 out[key] = {
                     'p50': float(np.percentile(a, 50)),
                     'p99': float(np.percentile(a, 99)),
-                    'n': len(samples),
+                    'n': self.latency_n[key],
                 }
         return out
 

@@ -132,9 +132,14 @@ class AgentNode(StartupParameterNode):
         team_ns = self.get_namespace().rstrip('/').rpartition('/')[0]
         sub(PointCloud2, f'{team_ns}/landmarks', self.on_landmarks, LATCHED_QOS)
         ns = cfg.namespaces  # robot id -> namespace (team_namespaces resolved)
+        # raw: read from the CDR bytes, whose length is the size counted (no re-serializing)
         self.meta_subs = {
             j: sub(
-                TraceMetadata, f'{ns[j]}/trace', lambda m, j=j: self.on_metadata(m, j), METADATA_QOS
+                TraceMetadata,
+                f'{ns[j]}/trace',
+                lambda raw, j=j: self.on_metadata(raw, j),
+                METADATA_QOS,
+                raw=True,
             )
             for j in self.teammates
         }
@@ -284,10 +289,10 @@ class AgentNode(StartupParameterNode):
         if self.viz is not None:
             self.viz.on_landmarks(lms)
 
-    def on_metadata(self, msg: TraceMetadata, j: int) -> None:
-        """Metadata on teammate j's trace topic, validated (its id must be j)."""
+    def on_metadata(self, raw: bytes, j: int) -> None:
+        """Metadata (serialized TraceMetadata) on teammate j's trace topic, validated (id j)."""
         try:
-            md = convert.metadata_from_msg(msg, self.team, self.robot_id, self.settings.variant)
+            md = convert.metadata_from_cdr(raw, self.team, self.robot_id, self.settings.variant)
         except convert.Rejected as err:
             self.runtime.reject(err.reason, str(err))
             return
@@ -298,7 +303,7 @@ class AgentNode(StartupParameterNode):
                 f'of robot {j}; check robot_id and team_namespaces of that agent',
             )
             return
-        self.runtime.on_metadata(md, len(serialize_message(msg)))
+        self.runtime.on_metadata(md, len(raw))
 
     def on_tick(self) -> None:
         """Steady-clock tick: discovery (TEAM_READY once), then the runtime's deadlines."""

@@ -49,6 +49,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from dmv_sched.errors import DmvSchedError
+from dmv_sched.ros import convert
 from dmv_sched.ros.declare import StartupParameterNode
 from dmv_sched.ros.lifecycle import NodeExecutor, StopSignal, run_executable
 from dmv_sched.ros.params import PLAYER_PARAMS, ParameterError
@@ -202,9 +203,9 @@ class BagPlayer(StartupParameterNode):
 
     def _publish_clock(self, t_ns: int) -> None:
         if self.clock_pub is not None:
-            msg = Clock()
-            msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
-            self.clock_pub.publish(msg)
+            # as CDR bytes: building a Clock message object for each tick was 15 % of the
+            # player's CPU at 1x
+            self.clock_pub.publish(convert.clock_cdr(t_ns))
 
     def play(self, stop: StopSignal) -> dict:
         """Play the bag ``loops`` times (until ``stop``); a summary (counts, wall time, rates)."""

@@ -91,6 +91,17 @@ def twist_stamped_from_cdr(raw: bytes) -> tuple[int, float, float]:
     return sec * 1_000_000_000 + nsec, v, w
 
 
+def clock_cdr(t_ns: int) -> bytes:
+    """A rosgraph_msgs/Clock at ``t_ns`` [ns] as CDR bytes (little endian), to publish raw.
+
+    Layout: the encapsulation header (CDR_LE), then clock.sec int32 and clock.nanosec uint32.
+    """
+    import struct
+
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    return struct.pack('<4siI', b'\x00\x01\x00\x00', sec, nsec)
+
+
 def pose_stamped_from_cdr(raw: bytes) -> tuple[int, str, float, float, float]:
     """(stamp [ns], frame_id, x [m], y [m], yaw [rad]) of a serialized PoseStamped.
 
@@ -286,29 +297,84 @@ def metadata_to_msg(msg, md: Metadata, variant: str, frame_id: str) -> None:
 
 def metadata_from_msg(msg, team: tuple[int, ...], self_id: int, variant: str) -> Metadata:
     """Validate a teammate's TraceMetadata; Rejected names what is wrong."""
-    j = int(msg.agent_id)
+    return _metadata(
+        int(msg.agent_id),
+        stamp_ns(msg.header.stamp),
+        float(msg.trace),
+        msg.variant,
+        [float(v) for v in msg.position_cov],
+        team,
+        self_id,
+        variant,
+    )
+
+
+def metadata_from_cdr(raw: bytes, team: tuple[int, ...], self_id: int, variant: str) -> Metadata:
+    """:func:`metadata_from_msg` of a serialized TraceMetadata (a ``raw=True`` subscription).
+
+    Layout (XCDR1, aligned from the 4-byte encapsulation header): header.stamp (int32,
+    uint32), frame_id (uint32 length L with its NUL, L bytes), agent_id uint16 (2-aligned),
+    trace float64 (8-aligned), variant string (4-aligned length, bytes), position_cov
+    (4-aligned uint32 count, float64s 8-aligned). Bytes that are not that are Rejected
+    (``metadata_bad_bytes``).
+    """
+    import struct
+
+    try:
+        order = _CDR_ORDER[raw[1]]
+        sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
+        at = 12 + n  # offset from the payload start (alignment counts from there)
+        at += at & 1
+        (j,) = struct.unpack_from(order + 'H', raw, 4 + at)
+        at = (at + 2 + 7) & ~7
+        (tr,) = struct.unpack_from(order + 'd', raw, 4 + at)
+        at += 8
+        (m,) = struct.unpack_from(order + 'I', raw, 4 + at)
+        kind = raw[8 + at : 8 + at + m - 1].decode() if m > 0 else ''
+        at = (at + 4 + m + 3) & ~3
+        (k,) = struct.unpack_from(order + 'I', raw, 4 + at)
+        at += 4
+        if k:
+            at = (at + 7) & ~7
+        cov = list(struct.unpack_from(order + f'{k}d', raw, 4 + at))
+    except (IndexError, KeyError, struct.error, UnicodeDecodeError) as err:
+        raise Rejected(
+            'metadata_bad_bytes', f'metadata of {len(raw)} bytes is not a CDR TraceMetadata ({err})'
+        ) from err
+    return _metadata(j, sec * 1_000_000_000 + nsec, tr, kind, cov, team, self_id, variant)
+
+
+def _metadata(
+    j: int,
+    t_ns: int,
+    tr: float,
+    kind: str,
+    vals: list[float],
+    team: tuple[int, ...],
+    self_id: int,
+    variant: str,
+) -> Metadata:
+    """Validate a teammate's metadata fields (see :func:`metadata_from_msg`)."""
     if j == self_id:
         raise Rejected('metadata_self', f'metadata with our own id {j}')
     if j not in team:
         raise Rejected('metadata_foreign_id', f'metadata from id {j}, not in team {list(team)}')
-    tr = float(msg.trace)
     if not math.isfinite(tr) or tr <= 0.0 or tr > 1e6:
         raise Rejected('metadata_bad_trace', f'robot {j}: trace {tr!r} is not in (0, 1e6]')
-    if msg.variant != variant:
+    if kind != variant:
         raise Rejected(
             'metadata_wrong_variant',
-            f'robot {j} sends metadata variant {msg.variant!r}; this team uses {str(variant)!r}',
+            f'robot {j} sends metadata variant {kind!r}; this team uses {str(variant)!r}',
         )
     pc = None
     if variant == MetadataVariant.POSITION_COV:
-        vals = [float(v) for v in msg.position_cov]
         if len(vals) != 3 or not _spd(np.array([[vals[0], vals[1]], [vals[1], vals[2]]])):
             raise Rejected(
                 'metadata_bad_position_cov',
                 f'robot {j}: position_cov {vals!r} is not an SPD [Pxx, Pxy, Pyy]',
             )
         pc = (vals[0], vals[1], vals[2])
-    return Metadata(j, stamp_ns(msg.header.stamp), tr, pc)
+    return Metadata(j, t_ns, tr, pc)
 
 
 # -- beliefs -------------------------------------------------------------------------------

@@ -43,7 +43,7 @@ from dmv_sched.ros.params import EVALUATOR_PARAMS, resolve_team_namespaces
 from dmv_sched.ros.qos import LATCHED_QOS, OUTPUT_QOS
 from dmv_sched.ros.qos import STREAM_QOS as INPUT_QOS
 from dmv_sched.sim.engine import Decision, summarize_decisions
-from dmv_sched.sim.metrics import TrackRecorder, team_metrics
+from dmv_sched.sim.metrics import LiveScore, TrackRecorder, team_metrics
 from dmv_sched_interfaces.msg import ScheduleDecision
 
 #: After the replay, with every robot's pose at the end: quiet this long [s, wall] means the
@@ -66,6 +66,7 @@ class EvaluatorNode(StartupParameterNode):
         self.p = p
         self.team = tuple(int(v) for v in p['team'])
         self.recorders: dict[int, TrackRecorder] = {}
+        self.live = LiveScore()  # the live line's figures
         self.gt: dict[int, list[tuple[int, float, float, float]]] = {r: [] for r in self.team}
         self.decisions: list[Decision] = []
         self.step_wall_ms: list[float] = []
@@ -356,18 +357,24 @@ class EvaluatorNode(StartupParameterNode):
         return out
 
     def log_live(self) -> None:
-        """One line of running figures (not after the replay: the final report comes)."""
+        """One line of running figures (not after the replay: the final report comes).
+
+        Scored incrementally (:class:`~dmv_sched.sim.metrics.LiveScore`: the samples new
+        since the last line), not by rebuilding the report, whose cost grows with the run.
+        """
         if not self.recorders or self.replay_end_ns is not None:
             return
         try:
-            rep = self.report()
+            self.live.update(self.recorders, self.gt)
         except Exception as err:  # never let a live report kill the node
             self.get_logger().warning(f'live report failed: {err}')
             return
-        rmse = rep.get('rmse_position_m')
+        rmse, band = self.live.rmse_position_m, self.live.nees_in_band
+        t = (self.last_stamp - self.first_stamp) * 1e-9
         self.get_logger().info(
-            f't={rep["message_time_s"]:.1f} s  rmse={rmse if rmse is None else round(rmse, 4)} m  '
-            f'nees_in_band={rep.get("nees_in_band")}  decisions={rep.get("decisions")}'
+            f't={t:.1f} s  rmse={rmse if rmse is None else round(rmse, 4)} m  '
+            f'nees_in_band={band if band is None else round(band, 4)}  '
+            f'decisions={len(self.decisions)}'
         )
 
 

@@ -65,6 +65,20 @@ class TrackRecorder:
         self._x.append(np.asarray(x, dtype=float))
         self._P.append(np.asarray(P, dtype=float))
 
+    def __len__(self) -> int:
+        """Grid samples emitted so far."""
+        return len(self._g)
+
+    def emitted(self, start: int = 0) -> Track:
+        """The grid samples emitted so far from index ``start`` on (no tail is emitted)."""
+        n = len(self._g) - start
+        return Track(
+            np.array(self._g[start:], dtype=np.int64),
+            np.array(self._s[start:], dtype=np.int64),
+            np.array(self._x[start:]).reshape(n, 3),
+            np.array(self._P[start:]).reshape(n, 3, 3),
+        )
+
     def finish(self, end_ns: int) -> Track:
         """Emit grid times up to ``end_ns`` with the last belief; return the track."""
         while self._prev is not None and self._next <= end_ns:
@@ -177,3 +191,79 @@ def _series(tracks: Mapping[int, Track], errs: Mapping[int, dict]) -> dict:
         team = np.where(cnt > 0, np.sqrt(sq / np.maximum(cnt, 1)), np.nan)
     t0 = grids[0]
     return {'t_s': (np.array(grids) - t0) * 1e-9, 'team_rmse_m': team, 'robots': robots}
+
+
+#: ground-truth rows (stamp ns, x m, y m, yaw rad) of one robot, in arrival order
+GroundTruthRows = list[tuple[int, float, float, float]]
+
+
+class LiveScore:
+    """Team RMSE and NEES-in-band over the grid samples scored so far, at a bounded cost.
+
+    A live progress line must not rebuild the whole report (its cost grows with the run).
+    :meth:`update` scores only the samples emitted since the previous call whose belief
+    stamp ground truth already covers (so a sample's interpolation has both neighbours,
+    as in the final report), against only the ground-truth rows from there on; the
+    pooled figures then equal :func:`team_metrics`' over the same samples.
+    """
+
+    #: ground-truth rows kept before the scored position (arrival order may differ a little)
+    MARGIN_ROWS = 50
+
+    def __init__(self) -> None:
+        """Nothing scored yet."""
+        self.sq = 0.0
+        self.samples = 0
+        self.in_band = 0
+        self._done: dict[int, int] = {}  # robot -> recorder samples scored
+        self._gt_from: dict[int, int] = {}  # robot -> ground-truth row to start from
+
+    def update(
+        self, recorders: Mapping[int, TrackRecorder], gt_rows: Mapping[int, GroundTruthRows]
+    ) -> None:
+        """Score each robot's newly emitted samples that ground truth already covers."""
+        lo, hi = NEES_BAND
+        for rid, rec in recorders.items():
+            rows = gt_rows.get(rid) or []
+            k0 = self._done.get(rid, 0)
+            if not rows or len(rec) <= k0:
+                continue
+            g0 = max(0, self._gt_from.get(rid, 0) - self.MARGIN_ROWS)
+            window = sorted(rows[g0:])
+            t = np.array([row[0] for row in window], dtype=np.int64)
+            new = rec.emitted(k0)
+            n = int(np.searchsorted(new.stamp_ns, t[-1], side='right'))  # covered samples
+            if n == 0:
+                continue
+            track = Track(new.grid_ns[:n], new.stamp_ns[:n], new.x[:n], new.P[:n])
+            a = np.array([row[1:] for row in window], dtype=float)
+            gt = _interpolated(t, a, track.stamp_ns)
+            err = robot_errors(track, gt)
+            v = err['valid']
+            self.sq += float(np.sum(err['pos_err'][v] ** 2))
+            self.samples += int(v.sum())
+            nees = err['nees'][v]
+            self.in_band += int(np.sum((nees >= lo) & (nees <= hi)))
+            self._done[rid] = k0 + n
+            last = int(track.stamp_ns[-1])
+            self._gt_from[rid] = g0 + int(np.searchsorted(t, last, side='right'))
+
+    @property
+    def rmse_position_m(self) -> float | None:
+        """Pooled position RMSE [m] of the samples scored (None before any)."""
+        return float(np.sqrt(self.sq / self.samples)) if self.samples else None
+
+    @property
+    def nees_in_band(self) -> float | None:
+        """Share of the scored samples with NEES in :data:`NEES_BAND` (None before any)."""
+        return self.in_band / self.samples if self.samples else None
+
+
+def _interpolated(t: NDArray[np.int64], xyyaw: NDArray, at: NDArray[np.int64]):
+    """Ground truth (rows at ``t``) interpolated at ``at``, as the dataset's ground truth is."""
+    from dmv_sched.io.utias import RobotData
+
+    f = np.zeros(0, dtype=np.float64)
+    z = np.zeros(0, dtype=np.int64)
+    data = RobotData(0, z, f, f, z, z, f, f, t, xyyaw[:, 0], xyyaw[:, 1], xyyaw[:, 2])
+    return data.ground_truth_at(at)

@@ -199,3 +199,54 @@ def test_position_error_is_euclidean_and_a_sample_missing_any_truth_is_invalid()
     assert m['per_robot']['1']['samples'] == 1
     assert m['rmse_position_m'] == 5.0 and m['rmse_heading_rad'] == 0.0
     assert m['nees_mean'] == pytest.approx(13.0, rel=1e-12) and m['nees_in_band'] == 0.0
+
+
+def test_live_score_in_chunks_equals_team_metrics_over_the_same_samples():
+    """The evaluator's live line (LiveScore, fed as the stream goes) = the full report's figures."""
+    from dmv_sched.io.utias import RobotData
+    from dmv_sched.sim.metrics import LiveScore
+
+    rng = np.random.default_rng(7)
+    period, t_end = 100, 30_000
+    recorders = {r: TrackRecorder(0, period) for r in (1, 2)}
+    gt_rows: dict[int, list] = {1: [], 2: []}
+    live = LiveScore()
+    gt_t = np.arange(0, t_end, 13)  # ground truth faster than the beliefs, not on their grid
+    belief_t = np.sort(rng.choice(np.arange(1, t_end), 600, replace=False))
+    truth = {
+        r: (
+            np.cumsum(rng.normal(0, 0.05, gt_t.size)),
+            rng.normal(0, 1, gt_t.size),
+            rng.uniform(-3.1, 3.1, gt_t.size),
+        )
+        for r in (1, 2)
+    }
+    gi = bi = 0
+    for step, t_now in enumerate(range(0, t_end + 1000, 250)):
+        while gi < gt_t.size and gt_t[gi] <= t_now:
+            for r in (1, 2):
+                x, y, yaw = truth[r]
+                gt_rows[r].append((int(gt_t[gi]), float(x[gi]), float(y[gi]), float(yaw[gi])))
+            gi += 1
+        while bi < belief_t.size and belief_t[bi] <= t_now + 120:  # beliefs ahead of the truth
+            for r in (1, 2):
+                P = np.diag(rng.uniform(0.01, 0.5, 3))
+                recorders[r].add(int(belief_t[bi]), rng.normal(0, 1, 3), P)
+            bi += 1
+        if step % 3 == 0:
+            live.update(recorders, gt_rows)
+    live.update(recorders, gt_rows)
+    # the report over exactly the samples scored: those emitted, all covered by ground truth now
+    tracks = {r: rec.emitted() for r, rec in recorders.items()}
+
+    def ground_truth(r, t_ns):
+        rows = sorted(gt_rows[r])
+        a = np.array(rows, dtype=float)
+        f, z = np.zeros(0), np.zeros(0, dtype=np.int64)
+        t = np.array([v[0] for v in rows], np.int64)
+        return RobotData(r, z, f, f, z, z, f, f, t, a[:, 1], a[:, 2], a[:, 3]).ground_truth_at(t_ns)
+
+    full = team_metrics(tracks, ground_truth)
+    assert live.samples == sum(v['samples'] for v in full['per_robot'].values()) > 400
+    assert live.rmse_position_m == pytest.approx(full['rmse_position_m'], rel=1e-12)
+    assert live.nees_in_band == pytest.approx(full['nees_in_band'], rel=1e-12)

@@ -426,3 +426,18 @@ def test_initial_pose_without_ground_truth_releases_the_held_inputs(clock):
         rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
     assert rt.core.stamp_ns == T0 + 3800 * MS
     assert rt.core.counters['propagations'] >= 20
+
+
+def test_latency_samples_are_bounded_and_all_counted(clock, monkeypatch):
+    """A long run keeps only the latest latencies (memory), while n counts every one."""
+    import dmv_sched.protocol.runtime as runtime_module
+
+    monkeypatch.setattr(runtime_module, 'LATENCY_SAMPLES', 20)
+    rt, _ = runtime(clock)
+    rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
+    for k in range(1, 60):
+        rt.push(T0 + k * 10 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    done = rt.counters['input_odometry'] - len(rt.buffer)  # the rest wait in the window
+    assert done > 20
+    assert len(rt.latency_ms['propagation']) == 20
+    assert rt.latency_summary()['propagation']['n'] == done

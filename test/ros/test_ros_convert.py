@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 from geometry_msgs.msg import Pose, PoseWithCovariance
+from rclpy.serialization import serialize_message
 
 from dmv_sched.core.agent import COMPACT, FULL, Metadata, MetadataVariant, StepReport
 from dmv_sched.core.belief import Belief
@@ -389,3 +390,50 @@ def test_bytes_that_are_not_a_pose_stamped_are_rejected_as_bad_ground_truth(raw)
     with pytest.raises(convert.Rejected, match='not a CDR PoseStamped') as err:
         convert.pose_stamped_from_cdr(raw)
     assert err.value.reason == 'bad_ground_truth'
+
+
+def test_clock_cdr_is_what_rclpy_serializes():
+    from rosgraph_msgs.msg import Clock
+
+    m = Clock()
+    m.clock.sec, m.clock.nanosec = 1248444825, 99_000_001
+    assert convert.clock_cdr(convert.stamp_ns(m.clock)) == serialize_message(m)
+
+
+@pytest.mark.parametrize('frame', ['', 'map', 'map_abcd'])
+@pytest.mark.parametrize('variant', list(MetadataVariant))
+@pytest.mark.parametrize(
+    'change',
+    [
+        {},
+        {'agent_id': 1},
+        {'agent_id': 7},
+        {'trace': 0.0},
+        {'variant': 'trace'},
+        {'position_cov': []},
+    ],
+)
+def test_metadata_from_cdr_gives_the_verdict_of_metadata_from_msg(frame, variant, change):
+    """The agent's raw metadata path: the same Metadata, or the same rejection, as the message."""
+    msg = TraceMetadata()
+    convert.metadata_to_msg(msg, Metadata(3, T, 0.0625, (0.02, -0.001, 0.03)), variant, frame)
+    for k, v in change.items():
+        setattr(msg, k, v)
+    raw = serialize_message(msg)
+
+    def verdict(read, data):
+        try:
+            return read(data, (1, 2, 3), 1, variant)
+        except convert.Rejected as err:
+            return err.reason, str(err)
+
+    assert verdict(convert.metadata_from_cdr, raw) == verdict(convert.metadata_from_msg, msg)
+
+
+@pytest.mark.parametrize(
+    'raw', [b'', b'\x00\x01\x00\x00' + bytes(9), b'\x00\x09\x00\x00' + bytes(60)]
+)
+def test_bytes_that_are_not_trace_metadata_are_rejected(raw):
+    with pytest.raises(convert.Rejected, match='not a CDR TraceMetadata') as err:
+        convert.metadata_from_cdr(raw, (1, 2, 3), 1, MetadataVariant.TRACE)
+    assert err.value.reason == 'metadata_bad_bytes'

@@ -112,8 +112,7 @@ def run_team_over_dds(args) -> TeamResult:
     team = Team(log_dir, hosts)
     report_path = log_dir / 'evaluator.json'
     report_path.unlink(missing_ok=True)
-    evaluator = {
-        'use_sim_time': True,
+    evaluator = {  # no use_sim_time: it keeps time by message stamps (no /clock to take)
         'team': list(robots),
         'output': str(report_path),
         'tracks_output': str(log_dir / 'tracks.npz'),

@@ -53,12 +53,16 @@ def runner_agent_parameters(
 ) -> dict[str, Any]:
     """The parameters the runner sets on agent ``robot`` (the params file gives the rest).
 
-    :data:`RUNNER_SET` of the settings, plus the run's own: sim time, the engine's start
+    :data:`RUNNER_SET` of the settings, plus the run's own: the engine's start
     and the GetBelief timing. No TF: a replay has no robot frames, and each agent would
     take every teammate's /tf (at 5x about 200 deliveries per second each) for nothing.
+    No sim time either: an agent keeps time by its inputs' stamps (its timers run on the
+    steady clock), so ``use_sim_time`` only moved its /diagnostics stamps to bag time, for
+    the price of the player's 100 Hz /clock in every agent (a third of the messages it took
+    at 1x); /diagnostics is stamped with wall time.
     """
     rendered = agent_parameters(settings, robot, team)
-    out: dict[str, Any] = {'use_sim_time': True}
+    out: dict[str, Any] = {}
     out.update({k: rendered[k] for k in RUNNER_SET})
     out.update(
         {
