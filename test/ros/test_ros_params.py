@@ -248,7 +248,9 @@ def test_real_ros2_param_describe_get_and_set(procs):
 
     def cli(*args: str) -> str:
         res = subprocess.run(
-            [ros2, 'param', *args, '--no-daemon', '--spin-time', '5'],
+            # 2 s to discover the node (on localhost it takes well under 1 s; the loop
+            # below asks again until it is found): 5 s made this test 45 s of the suite
+            [ros2, 'param', *args, '--no-daemon', '--spin-time', '2'],
             capture_output=True,
             text=True,
             timeout=60,
