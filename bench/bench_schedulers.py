@@ -54,6 +54,21 @@ def _world(m: int, seed: int):
     return generate_world(robots=m + 1, duration_s=60.0, arena_m=(8.0, 8.0), seed=seed)
 
 
+def _capture_into(out: list, m: int, n: int):
+    """An engine ``on_decision`` hook: up to ``n`` decisions with ``m`` candidates whose
+    teammates' beliefs are all known, appended to ``out`` as (own belief, candidates,
+    beliefs)."""
+
+    def capture(rid, report, belief_at):
+        cands = report.candidate_objs
+        if len(cands) == m and len(out) < n:
+            beliefs = {c.target_id: belief_at(c.target_id, report.stamp_ns) for c in cands}
+            if all(b is not None for b in beliefs.values()):
+                out.append((report.pre_update, list(cands), beliefs))
+
+    return capture
+
+
 def engine_decisions(m: int, n: int, seed: int):
     """Up to ``n`` real decisions with m candidates: (own belief, candidates, beliefs)."""
     from dmv_sched.sim.engine import EngineConfig, run_team
@@ -63,15 +78,8 @@ def engine_decisions(m: int, n: int, seed: int):
     while len(out) < n and k < 20:
         world = _world(m, seed + k)
 
-        def capture(rid, report, belief_at):
-            cands = report.candidate_objs
-            if len(cands) == m and len(out) < n:
-                beliefs = {c.target_id: belief_at(c.target_id, report.stamp_ns) for c in cands}
-                if all(b is not None for b in beliefs.values()):
-                    out.append((report.pre_update, list(cands), beliefs))
-
         cfg = EngineConfig(scheduler='metadata', q=2, landmarks_for=(1, 2), oracle=False)
-        run_team(world, cfg, on_decision=capture)
+        run_team(world, cfg, on_decision=_capture_into(out, m, n))
         k += 1
     return out
 
@@ -91,13 +99,7 @@ def engine_route(m: int, seed: int, scheduler: str, model=None, n: int = 200, re
     kw = {} if model is None else {'model_path': model}
     cfg = EngineConfig(scheduler=scheduler, q=2, landmarks_for=(1, 2), oracle=False, **kw)
     seen = []
-
-    def capture(rid, report, belief_at):
-        cands = report.candidate_objs
-        if len(cands) == m and len(seen) < n:
-            beliefs = {c.target_id: belief_at(c.target_id, report.stamp_ns) for c in cands}
-            if all(b is not None for b in beliefs.values()):
-                seen.append((report.pre_update, list(cands), beliefs))
+    capture = _capture_into(seen, m, n)
 
     res = run_team(_world(m, seed), cfg, on_decision=capture)
     eng = [d.sched_cpu_ns for d in res.decisions if d.m == m]
