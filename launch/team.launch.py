@@ -7,7 +7,9 @@
 The same processes, with the same parameters, that ``dmv-sched team`` starts: one agent per
 robot in namespace ``robotN`` (parameters from ``params_file``, then those the team runner
 sets, rendered by the same function from the arguments: :func:`agent_parameters`), the
-evaluator and the bag player, all with ``use_sim_time``; the replay's wall-time waits
+evaluator and the bag player, without ``use_sim_time`` by default as there (the nodes keep
+time by their inputs' stamps; the clock only stamps /diagnostics, and the player's 100 Hz
+/clock would cost every node a third of its messages at 1x); the replay's wall-time waits
 default to the team runner's (``REPLAY_WAITS``). The player plays once every agent
 has announced on ``robotN/ready`` (transient local) that it sees all its teammates. When the
 replay has ended (the player's ``replay_end``) and the agents have been quiet for
@@ -44,7 +46,11 @@ ARGUMENTS = {
     'bag': (None, 'rosbag2 bag to play (dmv-sched utias2bag / synth2bag)'),
     'robots': ('1,2,3,4,5', 'robot ids of the team, comma-separated: one agent each'),
     'params_file': ('', "agents' parameters file; empty: share/dmv_sched/config/agent.yaml"),
-    'use_sim_time': ('true', 'all nodes on the bag clock (/clock from the player)'),
+    'use_sim_time': (
+        'false',
+        'agents and evaluator on the bag clock (/clock from the player): only their '
+        '/diagnostics stamps change; dmv-sched team runs without',
+    ),
     'scheduler': ('dnn', 'scheduler of every agent (dnn, sg, local_exact, metadata, ...)'),
     'q': ('2', 'measurements per step (max_measurements)'),
     'rate': ('1.0', 'replay rate (bag seconds per wall second)'),
@@ -116,10 +122,11 @@ def agent_parameters(get: dict, robots: list[int], t_start: int) -> dict[int, di
     for r in robots:
         params = runner_agent_parameters(settings, opts, r, tuple(robots), t_start)
         params.update(
-            use_sim_time=_bool(get['use_sim_time']),
             publish_markers=_bool(get['publish_markers']),
             publish_tf=_bool(get['publish_tf']),
         )
+        if _bool(get['use_sim_time']):  # off: the node's own default, as dmv-sched team
+            params['use_sim_time'] = True
         out[r] = params
     return out
 
