@@ -17,6 +17,7 @@ and w at index 35 of the 6x6 (linear x, angular z).
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -67,6 +68,19 @@ def set_stamp(stamp, t_ns: int) -> None:
 _CDR_ORDER = {0: '>', 1: '<'}  # encapsulation kind -> byte order (plain CDR, big / little)
 
 
+def _cdr_header(raw: bytes) -> tuple[str, int, int]:
+    """(byte order, stamp [ns], end) of CDR bytes whose message starts with a std_msgs/Header.
+
+    After the 4-byte encapsulation header: stamp sec int32 and nanosec uint32 at 0 and 4,
+    frame_id uint32 length L (with its NUL) at 8, then its L bytes; ``end`` = 12 + L is the
+    offset after them, from the payload's start (CDR aligns from there). IndexError,
+    KeyError or struct.error for bytes that are not that (the callers reject them).
+    """
+    order = _CDR_ORDER[raw[1]]
+    sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
+    return order, sec * 1_000_000_000 + nsec, 12 + n
+
+
 def twist_stamped_from_cdr(raw: bytes) -> tuple[int, float, float]:
     """(stamp [ns], twist.linear.x [m/s], twist.angular.z [rad/s]) of a serialized TwistStamped.
 
@@ -77,18 +91,14 @@ def twist_stamped_from_cdr(raw: bytes) -> tuple[int, float, float]:
     the twist's six doubles (linear x y z, angular x y z) from the next multiple of 8.
     Raises :class:`Rejected` (reason ``bad_odometry``) for bytes that are not that.
     """
-    import struct
-
     try:
-        order = _CDR_ORDER[raw[1]]
-        sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
-        at = 4 + ((12 + n + 7) & ~7)
-        v, w = struct.unpack_from(order + 'd32xd', raw, at)
+        order, t_ns, end = _cdr_header(raw)
+        v, w = struct.unpack_from(order + 'd32xd', raw, 4 + ((end + 7) & ~7))
     except (IndexError, KeyError, struct.error) as err:
         raise Rejected(
             'bad_odometry', f'odometry of {len(raw)} bytes is not a CDR TwistStamped ({err})'
         ) from err
-    return sec * 1_000_000_000 + nsec, v, w
+    return t_ns, v, w
 
 
 def clock_cdr(t_ns: int) -> bytes:
@@ -96,8 +106,6 @@ def clock_cdr(t_ns: int) -> bytes:
 
     Layout: the encapsulation header (CDR_LE), then clock.sec int32 and clock.nanosec uint32.
     """
-    import struct
-
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     return struct.pack('<4siI', b'\x00\x01\x00\x00', sec, nsec)
 
@@ -110,18 +118,15 @@ def pose_stamped_from_cdr(raw: bytes) -> tuple[int, str, float, float, float]:
     orientation x y z w) from the next multiple of 8. Raises :class:`Rejected` (reason
     ``bad_ground_truth``) for bytes that are not that.
     """
-    import struct
-
     try:
-        order = _CDR_ORDER[raw[1]]
-        sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
-        frame = raw[16 : 16 + max(n - 1, 0)].decode()
-        x, y, _, qx, qy, qz, qw = struct.unpack_from(order + '7d', raw, 4 + ((12 + n + 7) & ~7))
+        order, t_ns, end = _cdr_header(raw)
+        frame = raw[16 : max(4 + end - 1, 16)].decode()  # without its NUL
+        x, y, _, qx, qy, qz, qw = struct.unpack_from(order + '7d', raw, 4 + ((end + 7) & ~7))
     except (IndexError, KeyError, struct.error, UnicodeDecodeError) as err:
         raise Rejected(
             'bad_ground_truth', f'ground truth of {len(raw)} bytes is not a CDR PoseStamped ({err})'
         ) from err
-    return sec * 1_000_000_000 + nsec, frame, x, y, quaternion_to_yaw(qx, qy, qz, qw)
+    return t_ns, frame, x, y, quaternion_to_yaw(qx, qy, qz, qw)
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -318,12 +323,8 @@ def metadata_from_cdr(raw: bytes, team: tuple[int, ...], self_id: int, variant: 
     (4-aligned uint32 count, float64s 8-aligned). Bytes that are not that are Rejected
     (``metadata_bad_bytes``).
     """
-    import struct
-
     try:
-        order = _CDR_ORDER[raw[1]]
-        sec, nsec, n = struct.unpack_from(order + 'iII', raw, 4)
-        at = 12 + n  # offset from the payload start (alignment counts from there)
+        order, t_ns, at = _cdr_header(raw)  # offsets from the payload start (CDR aligns there)
         at += at & 1
         (j,) = struct.unpack_from(order + 'H', raw, 4 + at)
         at = (at + 2 + 7) & ~7
@@ -341,7 +342,7 @@ def metadata_from_cdr(raw: bytes, team: tuple[int, ...], self_id: int, variant: 
         raise Rejected(
             'metadata_bad_bytes', f'metadata of {len(raw)} bytes is not a CDR TraceMetadata ({err})'
         ) from err
-    return _metadata(j, sec * 1_000_000_000 + nsec, tr, kind, cov, team, self_id, variant)
+    return _metadata(j, t_ns, tr, kind, cov, team, self_id, variant)
 
 
 def _metadata(
