@@ -62,6 +62,8 @@ class RuntimeSettings:
         idle_flush_s: flush the buffer after this long without input [s, wall].
         max_future_ns: metadata or requests this far ahead of our time are refused [ns].
         metadata_wait_s: longest wait for settled metadata before a step [s, wall].
+        startup_wait_s: longest wait for the first metadata of a running teammate never
+            heard from [s, wall; at least metadata_wait_s], once per teammate.
         belief_wait_s, belief_resend_s, belief_timeout_s: request policy [s, wall]
             (:class:`~.requests.BeliefRequests`).
         start_time_ns: inputs before it are skipped [ns]; origin of the pose grid.
@@ -96,6 +98,7 @@ class RuntimeSettings:
     initial_pose: tuple[float, float, float]
     initial_covariance: tuple[float, float, float]
     init_from_parameter: bool = True
+    startup_wait_s: float = 20.0
     window_s: float = 10.0
     odom_timeout_s: float = 2.0
     metadata_timeout_s: float = 5.0
@@ -154,8 +157,9 @@ class _Deferred(NamedTuple):
 
     t_ns: int
     measurements: Sequence[RelativeMeasurement]
-    deadline: float  # clock [s]
+    deadline: float  # clock [s]: metadata_wait
     wall0: float  # perf counter [s] at its input
+    startup_deadline: float  # clock [s]: startup_wait, for teammates never heard from
 
 
 class AgentRuntime:
@@ -182,6 +186,9 @@ class AgentRuntime:
         self.counters: Counter[str] = Counter()
         self.core: AgentCore | None = None
         self.board = MetadataBoard()
+        #: running teammates never heard from whose start-up wait ran out: not awaited
+        #: again until heard from (or dropped: restart, time jump)
+        self.given_up: set[int] = set()
         self.board_bytes: dict[int, int] = {}
         self.buffer = ReorderBuffer(
             clock, reorder_ns=s.reorder_ns, jump_ns=s.jump_ns, idle_flush_s=s.idle_flush_s
@@ -277,6 +284,7 @@ class AgentRuntime:
             )
             return
         self.board.add(md)
+        self.given_up.discard(md.agent_id)
         self.last_metadata[md.agent_id] = self.clock()
         self.board_bytes[md.agent_id] = int(nbytes)
         self.counters['metadata_received'] += 1
@@ -307,8 +315,9 @@ class AgentRuntime:
         """Steady-clock tick: request deadlines, the metadata wait, the idle flush, retries."""
         now = self.clock()
         self.requests.check_timeouts(now)
-        if self.deferred is not None and now >= self.deferred.deadline:
-            self._wait_ran_out(self.deferred)
+        d = self.deferred
+        if d is not None and now >= d.deadline and not self._starting_up(d, now):
+            self._wait_ran_out(d)
             self._start_deferred()
         if self.buffer.idle(now) and self.step is None and self.deferred is None:
             self._drain(flush=True)
@@ -485,6 +494,7 @@ class AgentRuntime:
         self.step = None
         self.deferred = None
         self.board.clear()
+        self.given_up.clear()
         self.core = None
         self._init_input_seen = not self.settings.init_from_ground_truth
         self.next_pose_ns = None
@@ -523,8 +533,9 @@ class AgentRuntime:
     def _begin_step(self, t: int, meas: Sequence[RelativeMeasurement]) -> None:
         """Announce the step (metadata of bel^-(t)), then start it once metadata is settled."""
         self.out.publish_metadata(self.core.step_metadata(t))
-        deadline = self.clock() + self.settings.metadata_wait_s
-        self.deferred = _Deferred(t, meas, deadline, self.perf())
+        s, now = self.settings, self.clock()
+        startup = now + max(s.startup_wait_s, s.metadata_wait_s)
+        self.deferred = _Deferred(t, meas, now + s.metadata_wait_s, self.perf(), startup)
         if self._metadata_settled():
             self._start_deferred()
 
@@ -538,8 +549,38 @@ class AgentRuntime:
         max_age = self.core_config.metadata_max_age_ns
         me, team = self.settings.robot_id, self.settings.team
         ids = sorted({m.target_id for m in d.measurements} & set(team) - {me})
-        running = self.transport.running
-        return [j for j in ids if self.board.awaited(j, d.t_ns, max_age, running(j))]
+        running, given_up = self.transport.running, self.given_up
+        return [
+            j
+            for j in ids
+            if self.board.awaited(j, d.t_ns, max_age, running(j) and j not in given_up)
+        ]
+
+    def _starting_up(self, d: _Deferred, now: float) -> bool:
+        """``d`` waits on past metadata_wait: a running teammate never heard from is awaited.
+
+        A teammate whose agent runs but has sent no metadata yet is initializing (the start
+        of a bag: its agent may still be skipping the inputs before the start time); the
+        offline engine has it as a candidate from its initialization on, so the step waits
+        up to startup_wait for its first metadata. Once that ran out, the teammate is given
+        up (counted, said once) and no step waits for it until it is heard from.
+        """
+        silent = [j for j in self._awaited(d) if self.board.newest(j) is None]
+        if not silent:
+            return False
+        if now < d.startup_deadline:
+            return True
+        for j in silent:
+            self.given_up.add(j)
+            n = self._count('startup_wait_timeouts')
+            if n:
+                self.out.log(
+                    True,
+                    f'startup wait #{n}: robot {j} runs but sent no metadata within '
+                    f'startup_wait ({self.settings.startup_wait_s:g} s); steps go on without '
+                    'it until it is heard from (is it initialized? its agent logs say)',
+                )
+        return False
 
     def _metadata_settled(self) -> bool:
         """The deferred step's view of its measured, present teammates can no longer change."""

@@ -87,6 +87,7 @@ def agent_settings(p: Mapping[str, Any], namespace: str, node: str) -> AgentSett
         idle_flush_s=float(v['idle_flush']),
         max_future_ns=params.max_future_ns,
         metadata_wait_s=float(v['metadata_wait']),
+        startup_wait_s=float(v['startup_wait']),
         belief_wait_s=float(v['belief_wait']),
         belief_resend_s=float(v['belief_resend']),
         belief_timeout_s=float(v['belief_timeout']),

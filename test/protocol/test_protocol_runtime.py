@@ -291,31 +291,60 @@ def test_a_teammate_whose_agent_is_not_running_is_not_waited_for(clock):
     assert rt.counters['metadata_wait_timeouts'] == 0
 
 
-def test_a_running_teammate_that_stays_silent_costs_metadata_wait_per_step(clock):
-    """Its agent runs but never initializes: each step measuring it waits, says so, goes on."""
+def test_a_running_teammate_that_stays_silent_is_waited_for_once_up_to_startup_wait(clock):
+    """Its agent runs but never initializes: the first step measuring it waits startup_wait
+    (not metadata_wait: an initializing teammate may be seconds late at the start of a bag),
+    says so once and goes on; later steps do not wait for it until it is heard from."""
     rt, ports = runtime(clock, q=2)
     start_without(rt, silent={3})
     t = T0 + 500 * MS
     step_at(rt, t)
-    clock.advance(0.49)
+    clock.advance(0.51)  # past metadata_wait (0.5 s): still waiting for the first metadata
     rt.tick()
-    assert rt.step is None  # still waiting
+    assert rt.step is None and rt.counters['metadata_wait_timeouts'] == 0
+    clock.advance(19.48)  # 19.99 s in all: startup_wait (20 s) has not run out
+    rt.tick()
+    assert rt.step is None
     clock.advance(0.02)
     rt.tick()
+    assert rt.counters['startup_wait_timeouts'] == 1
     assert rt.counters['metadata_wait_timeouts'] == 1
-    assert any('without the final metadata of robots [3]' in x for x in ports.logs)
+    assert sum('startup wait #1: robot 3 runs but sent no metadata' in x for x in ports.logs) == 1
     assert rt.step.report.candidates == [2]
-    # once it sends metadata (stamped before the next step) it is a candidate again
     rt.requests.answered(2, 1, ResultCode.OK, 150, teammate_belief([2.0, 0.2, 0.0], t))
     assert rt.step is None
-    rt.on_metadata(Metadata(3, T0 + 700 * MS, 0.2), 80)
+    # given up: the next step measuring it (teammate 2 settled) does not wait at all
     rt.on_metadata(Metadata(2, T0 + 1500 * MS, 0.05), 80)
-    rt.on_metadata(Metadata(3, T0 + 1500 * MS, 0.2), 80)
     for k in range(1, 5):
         rt.push(T0 + 500 * MS + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
     step_at(rt, T0 + 1 * S)
+    assert rt.step is not None and rt.step.report.candidates == [2]
+    rt.requests.answered(2, 2, ResultCode.OK, 150, teammate_belief([2.0, 0.2, 0.0], T0 + S))
+    # once it sends metadata (stamped before the next step) it is a candidate again
+    rt.on_metadata(Metadata(3, T0 + 1200 * MS, 0.2), 80)
+    rt.on_metadata(Metadata(2, T0 + 2500 * MS, 0.05), 80)
+    rt.on_metadata(Metadata(3, T0 + 2500 * MS, 0.2), 80)
+    for k in range(1, 5):
+        rt.push(T0 + 1 * S + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    step_at(rt, T0 + 1500 * MS)
     assert rt.step is not None and rt.step.report.candidates == [2, 3]
-    assert rt.counters['metadata_wait_timeouts'] == 1
+    assert rt.counters['startup_wait_timeouts'] == 1
+
+
+def test_a_teammate_heard_from_before_is_waited_for_metadata_wait_only(clock):
+    """The start-up wait is for teammates never heard from: a late one costs metadata_wait."""
+    rt, ports = runtime(clock, q=2)
+    start(rt, clock)  # both teammates heard from, metadata up to T0 + 600 ms
+    t = T0 + 700 * MS
+    for k in range(6, 8):
+        rt.push(T0 + k * 100 * MS, InputKind.ODOMETRY, (0.5, 0.0))
+    rt.on_metadata(Metadata(2, t + 100 * MS, 0.05), 80)  # 3's view at t is not final
+    step_at(rt, t)
+    assert rt.step is None
+    clock.advance(0.51)
+    rt.tick()
+    assert rt.step is not None and rt.counters['metadata_wait_timeouts'] == 1
+    assert rt.counters['startup_wait_timeouts'] == 0
 
 
 def live_runtime(clock, **changes):

@@ -185,25 +185,17 @@ def the_bag_holds_what_a_viewer_saw(bag, landmarks_for) -> None:
         assert {'ellipse', 'chosen'} <= drawn and ('landmarks' in drawn) == (r in landmarks_for)
 
 
-# Measured at the end of 2026-12-19 on main (idle 2-core machine, the team's own load ~7):
-# 91.4%, 92.7% and (with --metadata-wait 10) 93.6% identical decisions, RMSE within 1%
-# (0.46%); 220 of 220 identical in the run that landed it. The remaining departure is not
-# the metadata wait (10 s changed nothing) and is not explained yet (issue 15 stays open):
-# expected to fail until it is, so the suite says so instead of hiding it.
-@pytest.mark.xfail(
-    strict=False,
-    reason='issue 15 item 7: 91-94% identical from the first second on main (measured), cause open',
-)
 def test_replay_from_the_first_second_of_the_dataset_matches_offline_engine(procs, tmp_path):
     """Issue 15, item 7: the start of a bag (every robot initializing, first metadata).
 
     Dataset 6 from its first second (the robots' data start up to 15 s apart; the engine
     starts all at its start time): each agent holds its inputs until its initializing
-    ground truth, and a step waits for a running teammate never heard from (its first
-    metadata is stamped at its initialization), so the agents see the engine's
-    candidates from the first step on. Measured 2026-12-19 before the change: 89-95.5%
-    identical decisions and 8-19% RMSE difference (first steps without some teammates;
-    under load, agents that skipped the odometry ahead of a late ground truth).
+    ground truth, and a step waits up to startup_wait for a running teammate never heard
+    from (its first metadata is stamped at its initialization), so the agents see the
+    engine's candidates from the first step on. Measured: 89-95.5% identical decisions
+    and 2-19% RMSE difference before the start-up rule (2026-12-19) and 91.4-92.7% with
+    the wait bounded by metadata_wait (3 s; robot 5 initialized 5.5 s of wall time after
+    the first steps began waiting); 220 of 220 and 0.00% with startup_wait (2026-12-20).
     """
     rep = team(procs, tmp_path, '--start', '0', '--scheduler', 'dnn', '--compare')
     ros, off = rep['ros'], rep['offline']
