@@ -12,6 +12,7 @@ import shutil
 import sys
 
 import pytest
+from rosbags.rosbag2 import Reader
 from team_reference import pooled_rmse, references
 
 # One rerun per test, the cause measured but not removed. The agents make the offline
@@ -57,10 +58,22 @@ def waits(rep: dict) -> dict:
     return {name: {k: c.get(k, 0) for k in keys} for name, c in rep['agents'].items()}
 
 
+#: the dnn run replays Dataset 6 from its first second (issue 15, item 7): the robots' data
+#: start up to 15 s apart and the engine starts all at its start time; each agent holds its
+#: inputs until its initializing ground truth, and a step waits up to startup_wait for a
+#: running teammate never heard from (its first metadata is stamped at its initialization),
+#: so the agents see the engine's candidates from the first step on. Measured: 89-95.5%
+#: identical decisions and 2-19% RMSE difference before the start-up rule (2026-12-19),
+#: 91.4-92.7% with that wait bounded by metadata_wait (3 s: robot 5 initialized 5.5 s of
+#: wall time after the first steps began waiting), 220 of 220 and 0.00% with startup_wait
+#: (2026-12-20). The other two play the README's window (630 s on).
+FIRST_SECOND = ('--start', '0')
+
+
 @pytest.mark.parametrize(
     ('scheduler', 'variant'),
     [
-        ('dnn', ()),
+        ('dnn', FIRST_SECOND),
         ('sg', ()),
         # issue 7: exact merit from position_cov metadata, compact (5-number) beliefs
         ('local_exact', ('--metadata-variant', 'position_cov', '--belief-form', 'compact')),
@@ -72,23 +85,33 @@ def test_team_matches_offline_engine(procs, tmp_path, scheduler, variant):
     extra = outputs if scheduler == 'dnn' else ()
     rep = team(procs, tmp_path, '--scheduler', scheduler, *variant, '--compare', *extra)
     ros, off = rep['ros'], rep['offline']
-    # accuracy: team position RMSE within 5% of the offline engine on the same bag
-    assert rep['rmse_relative_difference'] < 0.05, (
+    first_second = variant == FIRST_SECOND
+    # accuracy: team position RMSE within 5% (1% from the first second) of the offline
+    # engine on the same bag
+    assert rep['rmse_relative_difference'] < (0.01 if first_second else 0.05), (
         ros['rmse_position_m'],
         off['rmse_position_m'],
     )
     # the agents saw what the offline robots saw: the same teammates chosen at (nearly)
     # every step (metadata before the stamp, beliefs bel^-(t): independent of DDS timing)
-    assert rep['decision_agreement'] >= 0.9, (rep['decision_agreement'], waits(rep))
+    agreement = 0.99 if first_second else 0.9
+    assert rep['decision_agreement'] >= agreement, (rep['decision_agreement'], waits(rep))
     # nominal run: every belief request answered
     assert ros['failed_requests'] == 0
     assert ros['counters'].get('failed_timeout', 0) == 0
     # the same decisions and the same communication accounting (to 5%: a teammate whose
     # metadata arrives late is not a candidate for that one step)
+    assert off['decisions'] > 200  # 60 s: every robot's first steps and the end of the bag
     assert ros['decisions'] == pytest.approx(off['decisions'], rel=0.05)
     assert ros['payload_floats_per_step'] == pytest.approx(off['payload_floats_per_step'], rel=0.05)
     assert ros['bytes_per_step'] == pytest.approx(off['bytes_per_step'], rel=0.05)
-    assert rep['player']['messages'] > 40000
+    with Reader(rep['bag']) as bag:  # the player sent every record of the bag
+        assert rep['player']['messages'] == bag.message_count > 30000
+    if first_second:
+        for name, c in rep['agents'].items():
+            # nothing after the initializing ground truth went by unused (at most the
+            # odometry between the start and its first ground truth, which the engine skips)
+            assert c.get('skipped_before_ground_truth', 0) <= 1, (name, c)
     shutil.rmtree(tmp_path / 'logs', ignore_errors=True)
     if extra:
         evo_agrees_and_the_bag_holds_the_run(tmp_path, ros)
@@ -99,7 +122,6 @@ def evo_agrees_and_the_bag_holds_the_run(tmp_path, ros: dict) -> None:
     from collections import Counter
 
     from evo_check import evo_ape_rmse
-    from rosbags.rosbag2 import Reader
 
     tum = tmp_path / 'tum'
     for rid, figures in sorted(ros['per_robot'].items()):
@@ -135,8 +157,6 @@ def the_bag_holds_what_a_viewer_saw(bag, landmarks_for) -> None:
     one on and covering the received span; the agent's ``path``: its published poses.
     """
     from collections import defaultdict
-
-    from rosbags.rosbag2 import Reader
 
     from dmv_sched.io.msgtypes import typestore
 
@@ -183,33 +203,6 @@ def the_bag_holds_what_a_viewer_saw(bag, landmarks_for) -> None:
         assert len(seen) >= 0.8 * len(got) > 100 and all(est[t] == (x, y) for t, x, y in seen)
         drawn = {m.ns for m in newest(f'/robot{r}/markers').markers}
         assert {'ellipse', 'chosen'} <= drawn and ('landmarks' in drawn) == (r in landmarks_for)
-
-
-def test_replay_from_the_first_second_of_the_dataset_matches_offline_engine(procs, tmp_path):
-    """Issue 15, item 7: the start of a bag (every robot initializing, first metadata).
-
-    Dataset 6 from its first second (the robots' data start up to 15 s apart; the engine
-    starts all at its start time): each agent holds its inputs until its initializing
-    ground truth, and a step waits up to startup_wait for a running teammate never heard
-    from (its first metadata is stamped at its initialization), so the agents see the
-    engine's candidates from the first step on. Measured: 89-95.5% identical decisions
-    and 2-19% RMSE difference before the start-up rule (2026-12-19) and 91.4-92.7% with
-    the wait bounded by metadata_wait (3 s; robot 5 initialized 5.5 s of wall time after
-    the first steps began waiting); 220 of 220 and 0.00% with startup_wait (2026-12-20).
-    """
-    rep = team(procs, tmp_path, '--start', '0', '--scheduler', 'dnn', '--compare')
-    ros, off = rep['ros'], rep['offline']
-    assert off['decisions'] > 200  # 60 s: every robot's first steps and the end of the bag
-    assert rep['decision_agreement'] >= 0.99, (rep['decision_agreement'], waits(rep))
-    assert rep['rmse_relative_difference'] < 0.01, (
-        ros['rmse_position_m'],
-        off['rmse_position_m'],
-    )
-    for name, c in rep['agents'].items():
-        # nothing after the initializing ground truth went by unused (at most the odometry
-        # between the start and its first ground truth, which the engine skips too)
-        assert c.get('skipped_before_ground_truth', 0) <= 1, (name, c)
-    shutil.rmtree(tmp_path / 'logs', ignore_errors=True)
 
 
 def test_killed_agent_is_skipped_then_used_again_once_restarted(procs, tmp_path):
