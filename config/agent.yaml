@@ -102,8 +102,8 @@
     marker_rate: 2.0
     # Period of /diagnostics status [s].
     diagnostics_period: 1.0
-    # Executor serving the node's callbacks: single_threaded (rclpy SingleThreadedExecutor, the default) or events (rclpy.experimental.EventsExecutor: less CPU per message).
-    executor: "single_threaded"
+    # Executor serving the node's callbacks: events (rclpy.experimental.EventsExecutor, the default: about half the CPU per message) or single_threaded (rclpy SingleThreadedExecutor).
+    executor: "events"
 
 # Per-robot settings, e.g. absolute aiding (landmarks) for robots 1 and 2 only:
 /robot1/agent:

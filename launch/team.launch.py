@@ -62,7 +62,7 @@ ARGUMENTS = {
     'belief_wait': (str(_WAITS['belief_wait']), 'accept a predicted belief after this long [s]'),
     'metadata_wait': (str(_WAITS['metadata_wait']), "a step's wait for teammates' metadata [s]"),
     'publish_tf': ('false', 'agents publish /tf (a replay has no robot frames: off as in team)'),
-    'executor': ('single_threaded', "every node's executor (single_threaded, events)"),
+    'executor': ('events', "every node's executor (events, single_threaded)"),
     'start_time_ns': ('auto', "start of agents and evaluator [ns]; auto: the engine's"),
     'start_delay': ('3.0', 'wall time between the team being ready and the replay [s]'),
     'wait_timeout': ('60.0', 'longest wait for the team to be ready [s]; then play anyway'),

@@ -108,9 +108,9 @@ def add_parser(subparsers, name: str, help_text: str):
     p.add_argument(
         '--executor',
         choices=('events', 'single_threaded'),
-        default='single_threaded',
-        help="every node's executor: rclpy's SingleThreadedExecutor or EventsExecutor "
-        '(default single_threaded; the node parameter executor)',
+        default='events',
+        help="every node's executor: rclpy's EventsExecutor or SingleThreadedExecutor "
+        '(default events; the node parameter executor)',
     )
     p.add_argument(
         '--params-file', help='agent params file (default: config/agent.yaml of the package)'

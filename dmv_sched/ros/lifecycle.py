@@ -88,8 +88,8 @@ STOP = StopSignal()
 
 #: the executors a node can run on (node parameter ``executor``)
 EXECUTORS = ('events', 'single_threaded')
-#: the default (see README, "Executors"): rclpy's SingleThreadedExecutor
-DEFAULT_EXECUTOR = 'single_threaded'
+#: the default (see README, "Executors"): rclpy's EventsExecutor
+DEFAULT_EXECUTOR = 'events'
 
 
 class NodeExecutor:

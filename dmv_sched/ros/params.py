@@ -233,9 +233,10 @@ SCHEDULERS = SCHEDULER_NAMES
 #: every node's executor (:class:`dmv_sched.ros.lifecycle.NodeExecutor`)
 EXECUTOR_PARAM = ParamSpec(
     'executor',
-    'single_threaded',
-    "Executor serving the node's callbacks: single_threaded (rclpy SingleThreadedExecutor, "
-    'the default) or events (rclpy.experimental.EventsExecutor: less CPU per message).',
+    'events',
+    "Executor serving the node's callbacks: events (rclpy.experimental.EventsExecutor, the "
+    'default: about half the CPU per message) or single_threaded (rclpy '
+    'SingleThreadedExecutor).',
     one_of('events', 'single_threaded'),
 )
 
