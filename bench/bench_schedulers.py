@@ -3,6 +3,7 @@
 Usage (from the repository root; a timed measurement: run it under the heavy lock):
 
     python bench/bench_schedulers.py [--model ONNX] [--q 2] [--decisions 200] [--sizes 4,8,16,32]
+        [--repeats 3] [--engine-repeats 3]
 
 The seed paper's Table I claim: SG needs m (m - q) DMV merit evaluations (each an omega
 line search, O(n^3 + n_z^2 n^2)) per decision, DNN m (m - q) forward passes of a small MLP.
@@ -19,13 +20,17 @@ interleaved. Prints a Markdown table with the median CPU per decision and the ra
 ``local_exact`` and the ``position_cov`` surrogate), the guard's rate (rankings that left the
 fast path), and where one ``dnn`` ranking call of m = 4 spends its time.
 
-Both routes in one run: for ``dnn`` and ``sg`` an engine run of the scheduler itself records
+Both routes in one run: for ``dnn`` and ``sg`` engine runs of the scheduler itself
+(``--engine-repeats``, the two alternating, the run of the lowest median kept) record
 the engine's per-decision CPU (the agent's count, as ``sched_cpu_us_per_decision``) and its
 decisions, which the bench loop then replays: the engine / loop factor of each scheduler on
 the same decisions is printed. At m = 4 the ranking call is also timed in the engine and
 repeated at once with the same arguments: the engine's work between decisions evicts the
 caches, and a short call of many small steps (``dnn``: ~20 onnxruntime kernels) pays for it
-more than ``sg``'s fewer, larger numpy steps.
+more than ``sg``'s fewer, larger numpy steps. Also at m = 4: a bound call of a one-node
+graph timed in the engine before each ranking (:class:`OneNodeCall`), two of which per
+decision are onnxruntime's fixed cost, the floor of any graph; the rest of ``dnn``'s figure
+is its graph's kernels and the Python around the call.
 """
 
 from __future__ import annotations
@@ -150,6 +155,76 @@ def first_and_repeat(m: int, seed: int, scheduler: str, model=None) -> tuple[flo
     return statistics.median(first) / 1e3, statistics.median(again) / 1e3
 
 
+class OneNodeCall:
+    """A bound onnxruntime call of a one-node graph (Relu over m rows of K float64).
+
+    The floor of any graph's call: onnxruntime's fixed cost per ``run_with_iobinding``,
+    with the product's session options and the same binding as ``RowRanker``'s.
+    """
+
+    def __init__(self, m: int, width: int) -> None:
+        """Build the graph and bind an (m, width) input and output."""
+        import onnx.helper as oh
+        import onnxruntime as ort
+        from onnx import TensorProto
+
+        from dmv_sched.learning.surrogate import _session_options
+
+        io = [oh.make_tensor_value_info(n, TensorProto.DOUBLE, ['N', width]) for n in 'xy']
+        graph = oh.make_graph([oh.make_node('Relu', ['x'], ['y'])], 'one_node', io[:1], io[1:])
+        model = oh.make_model(graph, opset_imports=[oh.make_opsetid('', 17)])
+        model.ir_version = 9
+        self.session = ort.InferenceSession(
+            model.SerializeToString(), _session_options(), providers=['CPUExecutionProvider']
+        )
+        self.x = np.ones((m, width))
+        self.y = np.zeros((m, width))
+        b = self.session.io_binding()
+        b.bind_ortvalue_input('x', ort.OrtValue.ortvalue_from_numpy(self.x))
+        b.bind_ortvalue_output('y', ort.OrtValue.ortvalue_from_numpy(self.y))
+        self._binding = b
+        self._run = self.session._sess.run_with_iobinding
+        self._args = (b._iobinding, ort.RunOptions())
+
+    def __call__(self) -> None:
+        """One call."""
+        self._run(*self._args)
+
+
+def one_node_in_engine(m: int, seed: int, model=None) -> float:
+    """Median CPU [us] of a one-node onnxruntime call made in the engine before a ranking.
+
+    A ``dnn`` engine run on the world of m; before each robot's ranking of m candidates a
+    bound one-node call (:class:`OneNodeCall`, one per robot, as the ranker's session is)
+    is timed; the ranking itself runs untimed and unchanged. Two such calls per decision
+    are what any graph costs there before its first kernel.
+    """
+    from dmv_sched.sim.engine import EngineConfig, run_team
+    from dmv_sched.sim.settings import robot_scheduler
+
+    kw = {} if model is None else {'model_path': model}
+    cfg = EngineConfig(scheduler='dnn', q=2, landmarks_for=(1, 2), oracle=False, **kw)
+    spent: list[int] = []
+
+    def factory(rid):
+        s = robot_scheduler(cfg, rid)
+        call = OneNodeCall(m, s.surrogate.width) if hasattr(s, 'surrogate') else None
+        rank = s.rank
+
+        def timed(own, cands, beliefs, budget):
+            if call is not None and len(cands) == m:
+                t0 = time.thread_time_ns()
+                call()
+                spent.append(time.thread_time_ns() - t0)
+            return rank(own, cands, beliefs, budget)
+
+        s.rank = timed
+        return s
+
+    run_team(_world(m, seed), cfg, scheduler_factory=factory)
+    return statistics.median(spent) / 1e3 if spent else float('nan')
+
+
 def decision_cpu_ns(scheduler, own, cands, beliefs, q: int) -> int:
     """Thread CPU [ns] of the ranking calls of one greedy decision (Algorithm 1)."""
     remaining = list(cands)
@@ -175,6 +250,12 @@ def main(argv=None) -> int:
     ap.add_argument('--sizes', default='4,8,16,32')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--repeats', type=int, default=3, help='medians taken, the lowest kept')
+    ap.add_argument(
+        '--engine-repeats',
+        type=int,
+        default=3,
+        help='engine runs per scheduler and m, alternating dnn and sg; the lowest median kept',
+    )
     ap.add_argument(
         '--no-position-cov-dnn', action='store_true', help='skip the position_cov surrogate'
     )
@@ -204,11 +285,14 @@ def main(argv=None) -> int:
             if c:
                 ranked = c['dnn_rankings'] - before[k]['dnn_rankings']
                 guard[k] = (c['dnn_ood_rankings'] - before[k]['dnn_ood_rankings']) / max(1, ranked)
-        # the engine's accounting, and the bench loop on the engine's own decisions
-        eng = {
-            name: engine_route(m, args.seed + 100 * m, name, model, args.decisions)
-            for name, model in (('dnn', args.model), ('sg', None))
-        }
+        # the engine's accounting, and the bench loop on the engine's own decisions: the
+        # two schedulers' engine runs alternate, the run of the lowest engine median kept
+        eng: dict[str, tuple] = {}
+        for _ in range(args.engine_repeats):
+            for name, model in (('dnn', args.model), ('sg', None)):
+                got = engine_route(m, args.seed + 100 * m, name, model, args.decisions)
+                if name not in eng or got[0] < eng[name][0]:
+                    eng[name] = got
         rows.append((m, len(teams), best, guard, eng))
         print(f'm = {m}: ' + ', '.join(f'{k} {v:.1f} us' for k, v in best.items()), file=sys.stderr)
     print(
@@ -249,11 +333,20 @@ def main(argv=None) -> int:
     print()
     print(
         "engine: medians of `Decision.sched_cpu_ns` (the agent's thread CPU around "
-        '`Scheduler.rank`) of one `dmv_sched.sim.engine.run_team` on the first world of each '
-        'm; sched_cpu_us_per_decision: its summary (mean over all decisions); loop: the same '
-        'decisions replayed by the bench loop (median)'
+        '`Scheduler.rank`) of a `dmv_sched.sim.engine.run_team` on the first world of each '
+        f'm, the lowest of {args.engine_repeats} runs (dnn and sg alternating); '
+        "sched_cpu_us_per_decision: that run's summary (mean over all decisions); loop: the "
+        'same decisions replayed by the bench loop (median)'
     )
     if 4 in sizes:
+        floor = one_node_in_engine(4, args.seed + 400, args.model)
+        sg4 = next(eng['sg'][0] for m, *_r, eng in rows if m == 4)
+        print()
+        print(
+            f'A one-node onnxruntime call in the engine (m = 4, before each ranking): '
+            f'{floor:.1f} us; two per decision = {2 * floor / sg4:.3f}x sg in the engine '
+            f'({sg4:.1f} us per decision above): the floor of any graph there'
+        )
         fr = {
             n: first_and_repeat(4, args.seed + 400, n, mo)
             for n, mo in (('dnn', args.model), ('sg', None))
@@ -303,6 +396,11 @@ def breakdown(model=None, m: int = 4) -> str:
             ('copy merits, argsort, tolist', lambda: y.copy().argsort(kind='stable').tolist()),
             ('= ranker call', lambda: rk(own, cands)),
         ]
+        try:
+            one = OneNodeCall(m, rk._K)
+            parts.append(('a one-node onnxruntime graph, bound (the floor of any graph)', one))
+        except ImportError:  # the onnx package (training extra) builds the graph
+            pass
     parts.append(('= dnn rank()', lambda: dnn.rank(own, cands, beliefs, 2)))
     X_j = np.array([beliefs[c.target_id].x for c in cands])
     P_j = np.array([beliefs[c.target_id].P for c in cands])
