@@ -206,6 +206,8 @@ class AgentRuntime:
         self.deferred: _Deferred | None = None
         #: the input that initializes (ground truth at or after start_time_ns) has arrived
         self._init_input_seen = not settings.init_from_ground_truth
+        #: ground truth asked of the node (it subscribes at start when it initializes)
+        self.wants_ground_truth = settings.init_from_ground_truth
         self._wall0 = 0.0
         self.next_pose_ns: int | None = None
         #: the latest LATENCY_SAMPLES wall latencies [ms] of each kind (bounded: a long run
@@ -232,6 +234,23 @@ class AgentRuntime:
         r = self.buffer.push(t_ns, kind, payload)
         if not r.queued:
             self.counters[r.reason] += 1
+            return
+        if r.seen_from is not None:
+            self.out.log(
+                True,
+                f'time jumped back on {kind.label} from {r.seen_from * 1e-9:.3f} s to '
+                f'{t_ns * 1e-9:.3f} s: the inputs from before the jump are processed first; '
+                'the estimator resets when odometry jumps back too',
+            )
+            if self.settings.init_from_ground_truth and not self.wants_ground_truth:
+                # asked for again now, until a sample of the new epoch is parked to
+                # initialize it (a fresh subscription delivers only the new epoch's)
+                self.buffer.move(InputKind.GROUND_TRUTH)
+                self._want_ground_truth(True)
+        if r.parked:
+            self.counters['parked_after_time_jump'] += 1
+            if kind == InputKind.GROUND_TRUTH and t_ns >= self.settings.start_time_ns:
+                self._want_ground_truth(False)  # it initializes the new epoch: enough
             return
         if r.jumped_from is not None:
             self._time_jump(r.jumped_from, t_ns)
@@ -321,6 +340,12 @@ class AgentRuntime:
             self._start_deferred()
         if self.buffer.idle(now) and self.step is None and self.deferred is None:
             self._drain(flush=True)
+            if not self.buffer and self.step is None and self.deferred is None:
+                # input stopped before odometry jumped back: the new epoch begins now
+                jump = self.buffer.end_epoch()
+                if jump is not None:
+                    self._time_jump(*jump)
+                    self._drain(flush=True)
         if (
             not self.buffer
             and self.step is None
@@ -415,7 +440,7 @@ class AgentRuntime:
         prior = Belief(x, np.diag(np.array(s.initial_covariance, dtype=float)), int(t))
         self.core = AgentCore(self.core_config, prior)
         self.counters['initializations'] += 1
-        self.out.ground_truth_wanted(False)
+        self._want_ground_truth(False)
         self.out.log(
             False,
             f'initialized at {t * 1e-9:.3f} s from {source}: x={x.tolist()}, '
@@ -472,7 +497,7 @@ class AgentRuntime:
         self.next_pose_ns = None
         self.counters['initializations'] += 1
         self.counters['initial_poses'] += 1
-        self.out.ground_truth_wanted(False)
+        self._want_ground_truth(False)
         self.out.log(
             False,
             f'robot {self.settings.robot_id}: pose set from {source} at {t * 1e-9:.3f} s: '
@@ -483,7 +508,12 @@ class AgentRuntime:
         self._drain(flush=False)
 
     def _time_jump(self, newest: int, t_ns: int) -> None:
-        """Time went backwards (bag restarted or looped): reset cleanly and say so."""
+        """Time went backwards (bag restarted or looped): reset cleanly and say so.
+
+        Called when the buffer begins the new epoch (odometry jumped too, or input
+        stopped): the epoch before it has been processed; the inputs parked since the
+        jump wait in the buffer.
+        """
         self.out.log(
             True,
             f'time jumped back from {newest * 1e-9:.3f} s to {t_ns * 1e-9:.3f} s: '
@@ -496,10 +526,19 @@ class AgentRuntime:
         self.board.clear()
         self.given_up.clear()
         self.core = None
-        self._init_input_seen = not self.settings.init_from_ground_truth
+        s = self.settings
+        self._init_input_seen = not s.init_from_ground_truth or self.buffer.holds(
+            InputKind.GROUND_TRUTH, s.start_time_ns
+        )
         self.next_pose_ns = None
-        if self.settings.init_from_ground_truth:
-            self.out.ground_truth_wanted(True)
+        if not self._init_input_seen:  # no sample parked to initialize the new epoch
+            self._want_ground_truth(True)
+
+    def _want_ground_truth(self, wanted: bool) -> None:
+        """Ask the node to (un)subscribe ground truth, when that changes."""
+        if wanted != self.wants_ground_truth:
+            self.wants_ground_truth = wanted
+            self.out.ground_truth_wanted(wanted)
 
     def _after_event(self, propagated: bool) -> None:
         core = self.core

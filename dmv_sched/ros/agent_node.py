@@ -267,8 +267,8 @@ class AgentNode(StartupParameterNode):
         return self.cfg.R_robot if target_id in self.team else self.cfg.R_landmark
 
     def on_gt(self, msg: PoseStamped) -> None:
-        """Ground truth: used once, to initialize (init_from_ground_truth)."""
-        if self.runtime.initialized:
+        """Ground truth: used to initialize (init_from_ground_truth), again after a time jump."""
+        if not self.runtime.wants_ground_truth:
             return
         x = convert.pose_to_array(msg.pose)
         if not np.all(np.isfinite(x)):

@@ -115,8 +115,8 @@ def test_the_epoch_floor_drops_the_old_backlog_until_its_topic_jumps_too(clock):
     # long they take (a loaded machine): the rule counts messages, not wall time
     assert buf.push(100 * S + 1, MEAS, 'late_m') == Pushed(False, 'dropped_after_time_jump')
     clock.advance(30.0)
-    assert buf.push(60 * S, MEAS, 'still_old').reason == 'dropped_after_time_jump'
-    # within 2 s (the threshold) of the newest input since the jump: the new epoch
+    assert buf.push(100 * S + 2, MEAS, 'still_old').reason == 'dropped_after_time_jump'
+    # its stream steps back: the new epoch
     assert buf.push(12 * S, MEAS, 'm_new') == Pushed(True)
     # from then on that topic is in the new epoch: a sparse topic's later input is kept
     buf.push(20 * S, ODOM, 'o_new2')
@@ -129,3 +129,69 @@ def test_a_topic_unseen_before_the_jump_is_not_held_back(clock):
     buf.push(100 * S, ODOM, 'o_old')
     buf.push(10 * S, ODOM, 'o_new')  # jump; no measurement was seen before it
     assert buf.push(30 * S, MEAS, 'm') == Pushed(True)
+
+
+def test_a_quiet_topic_joins_the_new_epoch_near_its_newest_input(clock):
+    # ground truth was last heard at the old epoch's start (the agent stops listening once
+    # initialized); after the jump it comes from a fresh subscription, no backlog
+    buf = buffer(clock, jump_s=2.0)
+    buf.push(5 * S, GT, 'g_old')
+    buf.push(100 * S, ODOM, 'o_old')
+    buf.push(5 * S, ODOM, 'o_new')  # jump back to 5 s
+    assert buf.push(60 * S, GT, 'g_far').reason == 'dropped_after_time_jump'
+    # not a step back, but within 2 s of the newest input since the jump: the new epoch
+    assert buf.push(6 * S, GT, 'g_new') == Pushed(True)
+
+
+def test_a_backlog_that_the_new_epoch_catches_up_with_is_still_dropped(clock):
+    # the bug of the two-loop replay: a topic's backlog from before the jump, still arriving
+    # when the new epoch's newest input has come within the threshold of its stamps, was
+    # taken as that topic's new epoch; its own first input of the new epoch then showed a
+    # second jump back
+    buf = buffer(clock, jump_s=2.0)
+    buf.push(30 * S, MEAS, 'm_old')  # measurements lag behind odometry
+    buf.push(60 * S, ODOM, 'o_old')
+    buf.push(1 * S, ODOM, 'o_new')  # jump back to 1 s
+    assert buf.push(40 * S, MEAS, 'm_backlog').reason == 'dropped_after_time_jump'
+    buf.push(45 * S, ODOM, 'o_new2')  # the new epoch reaches the backlog's stamps
+    assert buf.push(46 * S, MEAS, 'm_backlog2').reason == 'dropped_after_time_jump'
+    assert buf.push(60 * S, MEAS, 'm_backlog_last').reason == 'dropped_after_time_jump'
+    r = buf.push(1 * S + 500 * MS, MEAS, 'm_new')  # its stream steps back: its new epoch
+    assert r == Pushed(True)  # no second jump
+    assert [i.payload for i in drain(buf, flush=True)] == ['o_new', 'm_new', 'o_new2']
+
+
+def test_a_jump_seen_on_measurements_first_waits_for_the_odometry_backlog(clock):
+    # a loaded machine: odometry (the busiest topic) still delivers the old epoch when the
+    # first measurement of the new one arrives; that epoch is processed to its end first
+    buf = buffer(clock, reorder_ms=100, jump_s=2.0)
+    buf.push(50 * S, ODOM, 'o50')
+    buf.push(60 * S, MEAS, 'm60')
+    r = buf.push(1 * S, MEAS, 'm_new')  # the bag looped: a jump back on measurements
+    assert r == Pushed(True, parked=True, seen_from=60 * S)
+    assert buf.jump_waiting and buf.parked == 1 and len(buf) == 2
+    assert buf.push(2 * S, MEAS, 'm_new2') == Pushed(True, parked=True)
+    buf.push(55 * S, ODOM, 'o55')  # odometry's backlog: still the old epoch
+    buf.push(60 * S + 100 * MS, ODOM, 'o_last')
+    assert [i.payload for i in drain(buf)] == ['o50', 'o55', 'm60']
+    assert buf.processed_ns == 60 * S
+    # odometry jumps back too: the new epoch begins, with the parked measurements
+    r = buf.push(1 * S - 100 * MS, ODOM, 'o_new')
+    assert r == Pushed(True, jumped_from=60 * S + 100 * MS)
+    assert not buf.jump_waiting and buf.parked == 0
+    assert (buf.watermark, buf.processed_ns, buf.newest_ns) == (S - 100 * MS, 0, 2 * S)
+    buf.push(2 * S + 100 * MS, ODOM, 'o_new2')
+    assert [i.payload for i in drain(buf)] == ['o_new', 'm_new', 'm_new2']
+
+
+def test_input_stopping_before_odometry_jumps_begins_the_new_epoch(clock):
+    buf = buffer(clock, jump_s=2.0, idle_s=1.0)
+    buf.push(60 * S, ODOM, 'o60')
+    buf.push(60 * S, MEAS, 'm60')
+    buf.push(1 * S, MEAS, 'm_new')
+    drain(buf, flush=True)
+    assert not buf.idle(clock.advance(1.5))  # armed
+    assert buf.idle(clock.advance(0.02))  # confirmed: nothing queued, but a jump waits
+    assert buf.end_epoch() == (60 * S, 1 * S)
+    assert [i.payload for i in drain(buf, flush=True)] == ['m_new']
+    assert buf.end_epoch() is None

@@ -173,6 +173,41 @@ def test_a_time_jump_back_resets_the_runtime(clock):
     assert rt.core.belief.stamp_ns == 10 * S and len(rt.buffer) == 1
 
 
+def test_a_loop_seen_first_on_measurements_resets_once_after_the_old_epoch(clock):
+    # the two-loop replay on a loaded machine (the ROS team test's double reset): the first
+    # measurement of loop 2 arrives while odometry still delivers the end of loop 1. That
+    # end is processed first, then one reset when odometry loops too; the odometry backlog
+    # must neither be dropped (loop 1 would end unestimated) nor leak into loop 2
+    rt, ports = runtime(clock)
+    odom = InputKind.ODOMETRY
+    landmark = [RelativeMeasurement(99, np.array([2.0, 0.1]), np.diag([0.02, 0.01]))]
+    rt.push(T0, InputKind.GROUND_TRUTH, np.array([0.0, 0.0, 0.0]))
+    for k in range(11):  # loop 1's odometry up to T0 + 1 s ...
+        rt.push(T0 + k * 100 * MS, odom, (0.5, 0.0))
+    rt.push(T0 + 3 * S, InputKind.MEASUREMENTS, landmark)  # ... its measurements to 3 s
+    rt.push(T0 + 500 * MS, InputKind.MEASUREMENTS, landmark)  # loop 2's first one
+    assert rt.counters['time_jump_resets'] == 0 and rt.initialized
+    assert 'time jumped back on measurements' in ports.logs[-1]
+    assert ports.gt_wanted == [False, True]  # asked for again at once, for loop 2's start
+    rt.push(T0 + 200 * MS, InputKind.GROUND_TRUTH, np.array([0.1, 0.0, 0.0]))  # loop 2's
+    assert ports.gt_wanted == [False, True, False]  # one sample initializes: enough
+    for k in range(11, 32):  # the rest of loop 1's odometry: still loop 1
+        rt.push(T0 + k * 100 * MS, odom, (0.5, 0.0))
+    assert rt.core.stamp_ns == T0 + 3 * S and rt.counters['time_jump_resets'] == 0
+    assert rt.counters['dropped_after_time_jump'] == 0
+    assert rt.counters['parked_after_time_jump'] == 2
+    rt.push(T0, odom, (0.5, 0.0))  # odometry loops too: the reset
+    assert rt.counters['time_jump_resets'] == 1 and not rt.initialized
+    assert ports.gt_wanted == [False, True, False]  # the parked sample initializes
+    for k in range(1, 32):  # loop 2's odometry
+        rt.push(T0 + k * 100 * MS, odom, (0.5, 0.0))
+    assert rt.counters['time_jump_resets'] == 1
+    assert rt.counters['initializations'] == 2
+    # loop 2 from its ground truth on, the parked measurement (0.5 s) in it
+    assert rt.core.stamp_ns == T0 + 3 * S
+    assert rt.counters['measurement_steps'] == 2
+
+
 def test_landmark_aided_agent_without_a_map_says_so_once_and_in_diagnostics(clock):
     rt, ports = runtime(clock, use_landmarks=True)
     assert rt.map_watch.wanted and not runtime(clock)[0].map_watch.wanted

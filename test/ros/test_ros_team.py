@@ -248,16 +248,6 @@ def test_killed_agent_is_skipped_then_used_again_once_restarted(procs, tmp_path)
     assert fault <= 1.5 * clean, (fault, clean, none)
 
 
-# Known failing, measured: in the clean-clone run of 2026-12-20 (load 2-5) both attempts
-# gave RMSE 0.273 m against clean 0.108 m and none 0.271 m. Every agent reset twice: at the
-# loop's start (865.067 -> 805.560 s) and again after the second loop had been worked off
-# (865.100 -> 805.109 s, an input stamped before the bag's start time arriving last), with
-# one initialization in between, so the second loop's end is judged without an estimate.
-# The cause of the late early-stamped input is open (issue 18 note).
-@pytest.mark.xfail(
-    strict=False,
-    reason='a second time-jump reset at the end of the second loop (measured); cause open',
-)
 def test_time_jump_back_resets_cleanly(procs, tmp_path):
     rep = team(procs, tmp_path, '--scheduler', 'sg', '--loops', '2', timeout=600)
     for name in ('agent1', 'agent2', 'agent3', 'agent4', 'agent5'):
@@ -265,9 +255,13 @@ def test_time_jump_back_resets_cleanly(procs, tmp_path):
         assert c.get('time_jump_resets', 0) >= 1, (name, c)
         assert c.get('initializations', 0) == 2, (name, c)
     # the estimate did not diverge: against the same window without the jump (clean) and
-    # without cooperation (none), all five robots. Measured 2026-12-17 on a loaded
-    # machine: 0.553 m against clean 0.108 m and none 0.271 m (and agents 1, 3, 5 reset
-    # twice, 3 initializations): that run fails here, as it failed the former < 0.5 m
+    # without cooperation (none), all five robots. The evaluator scores the first loop
+    # (the second one's stamps go back), so this asks that the agents process the first
+    # loop to its end before they reset, though on a loaded machine the first measurement
+    # of the second loop arrives while odometry still delivers seconds of the first.
+    # Before the fix (2026-12-20, clean clone): 0.273 m against clean 0.108 m and none
+    # 0.271 m, every agent reset twice (the odometry backlog of loop 1, dropped at first,
+    # leaked into loop 2 once loop 2 had caught up with its stamps). After: FIGURES
     robots = ('1', '2', '3', '4', '5')
     fault = pooled_rmse(rep['ros'], robots)
     clean, none = references(rep, robots)
