@@ -261,7 +261,13 @@ def test_time_jump_back_resets_cleanly(procs, tmp_path):
     # of the second loop arrives while odometry still delivers seconds of the first.
     # Before the fix (2026-12-20, clean clone): 0.273 m against clean 0.108 m and none
     # 0.271 m, every agent reset twice (the odometry backlog of loop 1, dropped at first,
-    # leaked into loop 2 once loop 2 had caught up with its stamps). After: FIGURES
+    # leaked into loop 2 once loop 2 had caught up with its stamps). After (2026-12-20,
+    # load ~6 on 2 cores, one reset and two initializations per agent in every run): on
+    # the events executor 0.107 m in two runs against clean 0.107 m and none 0.271 m (3 of
+    # 5 agents saw the jump on measurements first in one of them); on single_threaded,
+    # where odometry lagged 20+ s of data behind at the loop, 0.128 and 0.171 m. That
+    # spread is the end of loop 1: an agent that finishes it early finds the metadata of
+    # teammates still behind it stale and goes on alone
     robots = ('1', '2', '3', '4', '5')
     fault = pooled_rmse(rep['ros'], robots)
     clean, none = references(rep, robots)
