@@ -116,6 +116,7 @@ def agent_parameters(get: dict, robots: list[int], t_start: int) -> dict[int, di
         belief_wait=float(get['belief_wait']),
         metadata_wait=float(get['metadata_wait']),
         executor=get['executor'],
+        rate=float(get['rate']),
     )
     settings = team_settings(opts)
     out = {}

@@ -25,7 +25,7 @@ def test_markers_are_off_on_robots_and_on_in_replays():
     class Args:  # dmv-sched team's options that matter here
         scheduler, q, landmarks_for, metadata_variant, belief_form = 'sg', 2, '1', 'trace', 'full'
         metadata_rate, belief_timeout, belief_wait, metadata_wait = 10.0, 4.0, 2.0, 3.0
-        executor = 'single_threaded'
+        executor, rate = 'events', 5.0
 
     params = runner_agent_parameters(team_settings(Args), Args, 1, (1, 2), 0)
     assert params['publish_markers'] is True

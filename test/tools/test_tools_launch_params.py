@@ -31,6 +31,7 @@ def test_launch_agents_get_the_parameters_of_dmv_sched_team(short_bag):
     launch = load_launch_file()
     get = {name: default for name, (default, _) in launch.ARGUMENTS.items()}
     get['bag'] = str(short_bag)
+    get['rate'] = '5.0'  # dmv-sched team's default rate (the launch's is 1x)
     robots = launch._ids(get['robots'])
     data = read_bag(short_bag)
     t_start = start_time(data)  # what the launch's start_time_ns:=auto reads from the bag
@@ -46,3 +47,4 @@ def test_launch_agents_get_the_parameters_of_dmv_sched_team(short_bag):
         assert from_launch[r] == from_team, r
     # what made them differ before
     assert from_launch[1]['metadata_wait'] == 3.0 and from_launch[1]['publish_tf'] is False
+    assert from_launch[1]['reorder_window'] == 0.5  # 100 ms of wall time at 5x

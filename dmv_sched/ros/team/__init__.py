@@ -16,3 +16,16 @@ network test bed it may use lives apart in :mod:`dmv_sched.ros.testbed`.
 #: 0.5 s metadata wait, 1-4 steps per agent went ahead without a teammate's metadata and
 #: 3.3% of the decisions differed. One table, so launch and team wait alike.
 REPLAY_WAITS = {'belief_timeout': 4.0, 'belief_wait': 2.0, 'metadata_wait': 3.0}
+
+#: A robot's reorder window (config/agent.yaml: 0.1 s) tolerates 100 ms of delivery skew
+#: between its topics. It is message time: a replay at rate r compresses it to 100 / r ms of
+#: wall time, less than DDS takes to repair a sample at the start of a stream. So a replay's
+#: agents get 100 ms of wall time, rate x 0.1 s of message time (measured 2026-12-20, sg at
+#: 20x with the robot's 0.1 s: 20 measurements arrived up to 1.3 s of message time after
+#: later odometry had been processed, 96.0% identical decisions).
+REORDER_WALL_S = 0.1
+
+
+def replay_reorder_window(rate: float) -> float:
+    """The agents' reorder_window [s of message time] for a replay at ``rate``."""
+    return REORDER_WALL_S * max(1.0, float(rate))

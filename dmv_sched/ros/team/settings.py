@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from dmv_sched.ros.params import agent_parameters
+from dmv_sched.ros.team import replay_reorder_window
 from dmv_sched.sim.settings import EngineConfig
 
 #: The agent parameters ``dmv-sched team``'s options decide; the params file gives the rest.
@@ -54,8 +55,10 @@ def runner_agent_parameters(
     """The parameters the runner sets on agent ``robot`` (the params file gives the rest).
 
     :data:`RUNNER_SET` of the settings, plus the run's own: the engine's start
-    and the GetBelief timing. No TF: a replay has no robot frames, and each agent would
-    take every teammate's /tf (at 5x about 200 deliveries per second each) for nothing.
+    and the GetBelief timing, the reorder window scaled with the rate
+    (:func:`~dmv_sched.ros.team.replay_reorder_window`). No TF: a replay has no robot
+    frames, and each agent would take every teammate's /tf (at 5x about 200 deliveries
+    per second each) for nothing.
     No sim time either: an agent keeps time by its inputs' stamps (its timers run on the
     steady clock), so ``use_sim_time`` only moved its /diagnostics stamps to bag time, for
     the price of the player's 100 Hz /clock in every agent (a third of the messages it took
@@ -69,6 +72,7 @@ def runner_agent_parameters(
             'belief_timeout': args.belief_timeout,
             'belief_wait': args.belief_wait,
             'metadata_wait': args.metadata_wait,
+            'reorder_window': replay_reorder_window(args.rate),
             'start_time_ns': t_start,
             'executor': args.executor,
             'publish_tf': False,
