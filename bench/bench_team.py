@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 
-def run(scheduler: str, rate: float, duration: float, executor: str = 'single_threaded') -> dict:
+def run(scheduler: str, rate: float, duration: float, executor: str = 'events') -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'team.json'
         res = subprocess.run(
@@ -76,7 +76,7 @@ def main() -> int:
     ap.add_argument('--rates', default='5,10,20,40')
     ap.add_argument('--schedulers', default='dnn,sg')
     ap.add_argument('--duration', type=float, default=60.0)
-    ap.add_argument('--executor', default='single_threaded', help='events or single_threaded')
+    ap.add_argument('--executor', default='events', help='events (the default) or single_threaded')
     args = ap.parse_args()
     print(
         f'{"sched":6s} {"rate":>5s} {"RMSE ROS":>9s} {"offline":>8s} {"diff %":>7s} '

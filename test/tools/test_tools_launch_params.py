@@ -47,4 +47,4 @@ def test_launch_agents_get_the_parameters_of_dmv_sched_team(short_bag):
         assert from_launch[r] == from_team, r
     # what made them differ before
     assert from_launch[1]['metadata_wait'] == 3.0 and from_launch[1]['publish_tf'] is False
-    assert from_launch[1]['reorder_window'] == 0.5  # 100 ms of wall time at 5x
+    assert from_launch[1]['reorder_window'] == 2.5  # 500 ms of wall time at 5x

@@ -19,11 +19,14 @@ REPLAY_WAITS = {'belief_timeout': 4.0, 'belief_wait': 2.0, 'metadata_wait': 3.0}
 
 #: A robot's reorder window (config/agent.yaml: 0.1 s) tolerates 100 ms of delivery skew
 #: between its topics. It is message time: a replay at rate r compresses it to 100 / r ms of
-#: wall time, less than DDS takes to repair a sample at the start of a stream. So a replay's
-#: agents get 100 ms of wall time, rate x 0.1 s of message time (measured 2026-12-20, sg at
-#: 20x with the robot's 0.1 s: 20 measurements arrived up to 1.3 s of message time after
-#: later odometry had been processed, 96.0% identical decisions).
-REORDER_WALL_S = 0.1
+#: wall time, less than DDS takes to repair the first samples of a stream while every
+#: process starts at once. So a replay's agents get 500 ms of wall time, rate x 0.5 s of
+#: message time (a replay's outputs are not urgent). Measured 2026-12-20 at 20x (60 s,
+#: sg / dnn): with the robot's 0.1 s, 20 measurements of the first second arrived up to
+#: 1.3 s of message time after later odometry had been processed (96.0% identical
+#: decisions); with 100 ms of wall time, up to 10 s late (80.7-96.3%); with 500 ms none
+#: (dnn 100.0% and 99.7%, sg 98.7%).
+REORDER_WALL_S = 0.5
 
 
 def replay_reorder_window(rate: float) -> float:
