@@ -12,8 +12,10 @@ import math
 import string
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from rclpy.serialization import serialize_message
 
 from dmv_sched.core.dmv import dmv_update
 from dmv_sched.errors import DmvSchedError
@@ -105,11 +107,16 @@ def test_metadata_validator(fuzz_share):
         mine = variant if variant in ('trace', 'position_cov') else 'trace'
         other = 'trace' if mine == 'position_cov' else 'position_cov'
         seen['total'] += 1
+        raw = serialize_message(m)  # the agent reads metadata from the CDR bytes (raw=True)
         try:
-            md = convert.metadata_from_msg(m, TEAM, ME, mine)
+            md = convert.metadata_from_cdr(raw, TEAM, ME, mine)
         except convert.Rejected as err:
             assert err.reason.startswith('metadata_')
+            with pytest.raises(convert.Rejected) as ref:  # the message route agrees
+                convert.metadata_from_msg(m, TEAM, ME, mine)
+            assert ref.value.reason == err.reason
             return
+        assert convert.metadata_from_msg(m, TEAM, ME, mine) == md
         seen['accepted'] += 1
         assert md.agent_id == agent_id and md.agent_id in TEAM and md.agent_id != ME
         assert md.trace == trace and 0.0 < md.trace <= 1e6
@@ -122,10 +129,10 @@ def test_metadata_validator(fuzz_share):
             assert md.position_cov is None
         back = TraceMetadata()
         convert.metadata_to_msg(back, md, mine, 'map')
-        assert convert.metadata_from_msg(back, TEAM, ME, mine) == md
+        assert convert.metadata_from_cdr(serialize_message(back), TEAM, ME, mine) == md
         # a receiver of the other variant refuses it
         try:
-            convert.metadata_from_msg(m, TEAM, ME, other)
+            convert.metadata_from_cdr(raw, TEAM, ME, other)
         except convert.Rejected as err:
             assert err.reason == 'metadata_wrong_variant'
         else:
