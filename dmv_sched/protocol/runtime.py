@@ -157,9 +157,8 @@ class _Deferred(NamedTuple):
 
     t_ns: int
     measurements: Sequence[RelativeMeasurement]
-    deadline: float  # clock [s]: metadata_wait
+    begun: float  # clock [s] when it began waiting (metadata_wait, startup_wait from there)
     wall0: float  # perf counter [s] at its input
-    startup_deadline: float  # clock [s]: startup_wait, for teammates never heard from
 
 
 class AgentRuntime:
@@ -335,7 +334,11 @@ class AgentRuntime:
         now = self.clock()
         self.requests.check_timeouts(now)
         d = self.deferred
-        if d is not None and now >= d.deadline and not self._starting_up(d, now):
+        if (
+            d is not None
+            and now >= d.begun + self.settings.metadata_wait_s
+            and not self._starting_up(d, now)
+        ):
             self._wait_ran_out(d)
             self._start_deferred()
         if self.buffer.idle(now) and self.step is None and self.deferred is None:
@@ -572,9 +575,7 @@ class AgentRuntime:
     def _begin_step(self, t: int, meas: Sequence[RelativeMeasurement]) -> None:
         """Announce the step (metadata of bel^-(t)), then start it once metadata is settled."""
         self.out.publish_metadata(self.core.step_metadata(t))
-        s, now = self.settings, self.clock()
-        startup = now + max(s.startup_wait_s, s.metadata_wait_s)
-        self.deferred = _Deferred(t, meas, now + s.metadata_wait_s, self.perf(), startup)
+        self.deferred = _Deferred(t, meas, self.clock(), self.perf())
         if self._metadata_settled():
             self._start_deferred()
 
@@ -607,7 +608,8 @@ class AgentRuntime:
         silent = [j for j in self._awaited(d) if self.board.newest(j) is None]
         if not silent:
             return False
-        if now < d.startup_deadline:
+        s = self.settings
+        if now < d.begun + max(s.startup_wait_s, s.metadata_wait_s):
             return True
         for j in silent:
             self.given_up.add(j)
