@@ -68,7 +68,7 @@
     idle_flush: 1.0
     # A measurement step at t uses each measured teammate's latest metadata stamped before t; it waits for metadata stamped at or after t (so that choice is final) from teammates heard within metadata_max_age, at most this long [s, wall], then goes on with what it has.
     metadata_wait: 0.5
-    # A measurement step waits this long at most [s, wall] for the first metadata of a teammate whose agent runs (discovered) but has not been heard from yet (it is initializing: at the start of a bag, or after a restart or time jump), so the step sees the candidates the offline engine sees. Once per teammate: after that wait ran out, steps do not wait for it until it is heard from. At least metadata_wait.
+    # A measurement step waits this long at most [s, wall] for the first metadata of a teammate whose agent runs (discovered) but has not been heard from yet (it is initializing: at the start of a bag, or after a time jump), so the step sees the candidates the offline engine sees. Once per teammate: after that wait ran out, steps do not wait for it until it is heard from. At least metadata_wait.
     startup_wait: 20.0
     # A GetBelief request without any answer after this long [s, wall] is sent again (lost request or response), until belief_timeout. Must be < belief_timeout.
     belief_resend: 0.4

@@ -451,7 +451,7 @@ AGENT_PARAMS: tuple[ParamSpec, ...] = (
         20.0,
         'A measurement step waits this long at most [s, wall] for the first metadata of a '
         'teammate whose agent runs (discovered) but has not been heard from yet (it is '
-        'initializing: at the start of a bag, or after a restart or time jump), so the step '
+        'initializing: at the start of a bag, or after a time jump), so the step '
         'sees the candidates the offline engine sees. Once per teammate: after that wait ran '
         'out, steps do not wait for it until it is heard from. At least metadata_wait.',
         at_least(0.0),
